@@ -1,0 +1,2 @@
+//! Placeholder bench target; filled by the graph issue.
+fn main() {}

@@ -1,0 +1,2 @@
+//! Placeholder bench target; filled by the plant issue.
+fn main() {}

@@ -1,0 +1,1 @@
+//! Fixed-step RK4 integration with zero-order-hold input (MODEL §7).

@@ -1,0 +1,13 @@
+//! The deterministic simulation core: pure, synchronous, no I/O, no wall clock.
+
+pub mod control;
+pub mod error;
+pub mod formation;
+pub mod graph;
+pub mod integrate;
+pub mod math;
+pub mod observer;
+pub mod rng;
+pub mod scenario;
+pub mod sim;
+pub mod vehicle;

@@ -1,0 +1,1 @@
+//! Scenario description: serde types, validation and the built-in presets.

@@ -1,0 +1,1 @@
+//! The simulation engine: sampling, events, telemetry and summary.

@@ -1,0 +1,1 @@
+//! The vehicle plant: parameters, kinematics, kinetics, actuators and ocean current (MODEL §1).

@@ -1,0 +1,8 @@
+//! auvswarm: simulation of AUV swarms under fixed-time event-triggered
+//! fault-tolerant formation control (Wang et al., J. Mar. Sci. Eng. 2025, 13, 2249).
+//!
+//! `core` holds the deterministic science (plant, observer, controllers, graph
+//! algorithms, engine); `cli` the headless command line on top of it.
+
+pub mod cli;
+pub mod core;
