@@ -4,5 +4,9 @@
 //! `core` holds the deterministic science (plant, observer, controllers, graph
 //! algorithms, engine); `cli` the headless command line on top of it.
 
+pub mod api;
 pub mod cli;
+pub mod config;
 pub mod core;
+pub mod server;
+pub mod telemetry;

@@ -1,18 +1,36 @@
 //! The `auvswarm` binary: a thin clap front over the library.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "auvswarm", version, about = "AUV swarm formation-control simulator")]
+#[command(
+    name = "auvswarm",
+    version,
+    about = "AUV swarm formation-control simulator",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// Server options, for `auvswarm` without a subcommand (the same as `auvswarm serve`).
+    #[command(flatten)]
+    serve: auvswarm::config::Config,
 }
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the HTTP/WebSocket session server (the default when no subcommand is given).
+    Serve(auvswarm::config::Config),
+    /// Exit 0 when the server at --addr answers GET /healthz with 200 (container HEALTHCHECK).
+    Healthcheck {
+        /// Server address; an unspecified IP (0.0.0.0) is probed on loopback.
+        #[arg(long, env = "AUVSWARM_ADDR", default_value = auvswarm::config::DEFAULT_ADDR)]
+        addr: SocketAddr,
+    },
     /// Minimum spanning tree (Prim) of a JSON request: {"cost": [[...]]} or {"positions": [[x,y,z],...]}.
     Prim {
         /// Request file; stdin when omitted.
@@ -28,8 +46,31 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     let code = match cli.command {
-        Command::Prim { input } => auvswarm::cli::graph::prim_command(input.as_deref()),
-        Command::Hungarian { input } => auvswarm::cli::graph::hungarian_command(input.as_deref()),
+        None => serve(cli.serve),
+        Some(Command::Serve(config)) => serve(config),
+        Some(Command::Healthcheck { addr }) => {
+            match auvswarm::server::healthcheck(addr, Duration::from_secs(3)) {
+                Ok(()) => 0,
+                Err(e) => {
+                    eprintln!("healthcheck: {e}");
+                    1
+                }
+            }
+        }
+        Some(Command::Prim { input }) => auvswarm::cli::graph::prim_command(input.as_deref()),
+        Some(Command::Hungarian { input }) => {
+            auvswarm::cli::graph::hungarian_command(input.as_deref())
+        }
     };
     std::process::exit(code);
+}
+
+fn serve(config: auvswarm::config::Config) -> i32 {
+    match auvswarm::server::serve(config) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("serve: {e:#}");
+            1
+        }
+    }
 }

@@ -1,0 +1,262 @@
+openapi: 3.1.0
+info:
+  title: auvswarm
+  version: 0.1.0
+  summary: AUV-swarm formation-control simulation sessions, and the graph algorithms behind them.
+  description: |
+    Every error answer, from any route (unknown routes and wrong methods included), is the
+    envelope `{"error": {"code": "...", "message": "..."}}`; `code` is stable and one of the
+    values of `ErrorCode`, `message` is for people and says where the problem is.
+
+    When the server is started with a token (`AUVSWARM_TOKEN`), every route but `/healthz`
+    and `/readyz` requires `Authorization: Bearer <token>`; without a token, no route does.
+
+    Every response carries an `x-request-id` header: the client's own, if it sent one, or a
+    fresh UUID. Request bodies reject unknown fields, so `additionalProperties: false` holds.
+  license:
+    name: MIT OR Apache-2.0
+    identifier: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - bearerAuth: []
+paths:
+  /healthz:
+    get:
+      operationId: healthz
+      summary: Liveness
+      description: 200 while the process can answer at all. Never requires a token.
+      tags: [operations]
+      security: []
+      responses:
+        "200":
+          description: Alive.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/StatusResponse"
+              example: { "status": "ok" }
+        default:
+          $ref: "#/components/responses/Error"
+  /readyz:
+    get:
+      operationId: readyz
+      summary: Readiness
+      description: 200 while accepting work; 503 `shutting_down` from the moment shutdown begins. Never requires a token.
+      tags: [operations]
+      security: []
+      responses:
+        "200":
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/StatusResponse"
+              example: { "status": "ready" }
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Prometheus metrics
+      description: |
+        Text exposition format 0.0.4: `auvswarm_http_requests_total{method,route,status}`,
+        `auvswarm_http_request_duration_seconds{route}` (histogram),
+        `auvswarm_algorithm_solve_duration_seconds{algorithm}` (histogram),
+        `auvswarm_algorithm_solves_in_flight`, `auvswarm_ready`. Routes are the matched
+        templates (`unmatched` for unknown paths), so label cardinality is bounded.
+        Requires the token when one is configured (scrapers can send bearer tokens).
+      tags: [operations]
+      responses:
+        "200":
+          description: Metrics.
+          content:
+            text/plain:
+              schema:
+                type: string
+        "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /openapi.yaml:
+    get:
+      operationId: openapi
+      summary: This document
+      tags: [operations]
+      responses:
+        "200":
+          description: The OpenAPI 3.1 document the server was built with.
+          content:
+            application/yaml:
+              schema:
+                description: An OpenAPI document (a YAML mapping).
+                type: object
+                required: [openapi, info, paths]
+        "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      description: Required only when the server is started with `AUVSWARM_TOKEN`.
+  responses:
+    Error:
+      description: An error, as the envelope.
+      content:
+        application/json:
+          schema:
+            $ref: "#/components/schemas/ErrorEnvelope"
+          example:
+            error:
+              code: invalid_input
+              message: "invalid request body at cost[0][1]: invalid type: string \"x\", expected f64 at line 1 column 17"
+  schemas:
+    ErrorCode:
+      type: string
+      description: |
+        Stable error codes: `malformed_json` 400 (not JSON, or a number out of range such as
+        1e999), `bad_request` 400, `unauthorized` 401, `not_found` 404,
+        `method_not_allowed` 405, `conflict` 409, `payload_too_large` 413,
+        `matrix_too_large` 413, `unsupported_media_type` 415, `invalid_input` 422 (wrong
+        shape or type, unknown or missing field, bad value), `infeasible` 422,
+        `too_many_requests` 429, `internal` 500, `shutting_down` 503, `timeout` 503 (the
+        request ran past its time budget, default 30 s).
+      enum:
+        - malformed_json
+        - bad_request
+        - unauthorized
+        - not_found
+        - method_not_allowed
+        - conflict
+        - payload_too_large
+        - matrix_too_large
+        - unsupported_media_type
+        - invalid_input
+        - infeasible
+        - too_many_requests
+        - internal
+        - shutting_down
+        - timeout
+    ErrorEnvelope:
+      type: object
+      additionalProperties: false
+      required: [error]
+      properties:
+        error:
+          type: object
+          additionalProperties: false
+          required: [code, message]
+          properties:
+            code:
+              $ref: "#/components/schemas/ErrorCode"
+            message:
+              type: string
+    StatusResponse:
+      type: object
+      additionalProperties: false
+      required: [status]
+      properties:
+        status:
+          type: string
+          enum: [ok, ready]
+    Weight:
+      description: A cost; `null` marks a missing link or forbidden pair.
+      type: [number, "null"]
+    CostMatrix:
+      type: array
+      description: Rows of costs; all rows the same length.
+      items:
+        type: array
+        items:
+          $ref: "#/components/schemas/Weight"
+    Position:
+      type: array
+      description: x, y, z, metres, earth-fixed frame.
+      items:
+        type: number
+      minItems: 3
+      maxItems: 3
+    PrimRequest:
+      type: object
+      additionalProperties: false
+      description: Exactly one of `cost` or `positions`.
+      properties:
+        cost:
+          description: Dense symmetric cost matrix, n x n, non-negative and finite where present.
+          anyOf:
+            - $ref: "#/components/schemas/CostMatrix"
+            - type: "null"
+        positions:
+          description: n points; weights are their Euclidean distances.
+          type: [array, "null"]
+          items:
+            $ref: "#/components/schemas/Position"
+        root:
+          description: Root vertex, default 0.
+          type: [integer, "null"]
+          minimum: 0
+    Edge:
+      type: object
+      additionalProperties: false
+      required: [from, to, weight]
+      properties:
+        from:
+          type: integer
+          minimum: 0
+        to:
+          type: integer
+          minimum: 0
+        weight:
+          type: number
+    PrimResponse:
+      type: object
+      additionalProperties: false
+      required: [parent, edges, total, solve_ms]
+      properties:
+        parent:
+          description: Each vertex's parent; `null` for the root.
+          type: array
+          items:
+            type: [integer, "null"]
+            minimum: 0
+        edges:
+          description: Tree edges in the order Prim adds them, oriented away from the root.
+          type: array
+          items:
+            $ref: "#/components/schemas/Edge"
+        total:
+          type: number
+        solve_ms:
+          description: Wall time of the algorithm alone (parsing and validation excluded), ms.
+          type: number
+    HungarianRequest:
+      type: object
+      additionalProperties: false
+      required: [cost]
+      properties:
+        cost:
+          $ref: "#/components/schemas/CostMatrix"
+        maximize:
+          description: Maximize the total instead of minimizing it; default false.
+          type: boolean
+    HungarianResponse:
+      type: object
+      additionalProperties: false
+      required: [assignment, total, solve_ms]
+      properties:
+        assignment:
+          description: For each row, its column, or `null` when the row is left out (more rows than columns).
+          type: array
+          items:
+            type: [integer, "null"]
+            minimum: 0
+        total:
+          type: number
+        solve_ms:
+          description: Wall time of the algorithm alone (parsing and validation excluded), ms.
+          type: number

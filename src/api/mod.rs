@@ -1,0 +1,16 @@
+//! HTTP and WebSocket surface: the route table and router, shared state, the error
+//! envelope, the JSON extractor, metrics and handlers. Never touches a simulation
+//! directly; sessions are reached through their handles.
+
+pub mod error;
+pub mod extract;
+pub mod metrics;
+pub mod middleware;
+pub mod ops;
+pub mod routes;
+pub mod state;
+
+pub use error::{ApiError, ErrorCode};
+pub use extract::ApiJson;
+pub use routes::{Access, BodyLimit, RouteSpec, route_specs, router};
+pub use state::AppState;

@@ -1,0 +1,270 @@
+//! The route table and the router built from it. The table is the single source of the
+//! routes: the router is folded from it and the contract test compares it with the paths
+//! of `openapi.yaml`, so the two cannot drift apart.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::handler::Handler;
+use axum::http::{HeaderName, HeaderValue, Method, StatusCode, Uri};
+use axum::middleware::from_fn_with_state;
+use axum::routing::{MethodFilter, MethodRouter, on};
+use tower::ServiceBuilder;
+use tower_http::cors::{AllowOrigin, CorsLayer};
+use tower_http::limit::RequestBodyLimitLayer;
+use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::timeout::TimeoutLayer;
+use tower_http::trace::TraceLayer;
+
+use super::error::ApiError;
+use super::state::AppState;
+use super::{middleware, ops};
+use crate::config::Config;
+
+/// Who may call a route.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    /// Anyone, even when a token is configured (health checks).
+    Public,
+    /// `Authorization: Bearer <token>` when a token is configured.
+    Token,
+    /// As `Token`, or `?token=` (WebSocket upgrades from browsers).
+    TokenOrQuery,
+}
+
+/// Which body limit a route gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyLimit {
+    /// `max_body_bytes`.
+    Default,
+    /// `max_matrix_body_bytes`: the standalone algorithms take whole matrices.
+    Matrix,
+}
+
+/// One row of the route table, without its handler.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RouteSpec {
+    /// HTTP method.
+    pub method: Method,
+    /// axum 0.8 path template (`/v1/sessions/{id}`), the same text as the spec's path key.
+    pub path: &'static str,
+    /// Who may call it.
+    pub access: Access,
+    /// Its body limit.
+    pub body_limit: BodyLimit,
+}
+
+struct Route {
+    spec: RouteSpec,
+    handler: MethodRouter<AppState>,
+}
+
+fn route<H, T>(
+    method: Method,
+    path: &'static str,
+    access: Access,
+    body_limit: BodyLimit,
+    handler: H,
+) -> Route
+where
+    H: Handler<T, AppState>,
+    T: 'static,
+{
+    let filter = MethodFilter::try_from(method.clone()).expect("the table uses standard methods");
+    Route {
+        spec: RouteSpec {
+            method,
+            path,
+            access,
+            body_limit,
+        },
+        handler: on(filter, handler),
+    }
+}
+
+fn table() -> Vec<Route> {
+    use Access::{Public, Token};
+    use BodyLimit::Default;
+    vec![
+        route(Method::GET, "/healthz", Public, Default, ops::healthz),
+        route(Method::GET, "/readyz", Public, Default, ops::readyz),
+        route(Method::GET, "/metrics", Token, Default, ops::metrics),
+        route(Method::GET, "/openapi.yaml", Token, Default, ops::openapi),
+    ]
+}
+
+/// Every route the router serves, as (method, path, access, body limit).
+pub fn route_specs() -> Vec<RouteSpec> {
+    table().into_iter().map(|r| r.spec).collect()
+}
+
+/// The complete application: routes, fallbacks and every layer, over `state`.
+pub fn router(state: AppState) -> Router {
+    let config = state.config().clone();
+    let mut allow: BTreeMap<&'static str, Vec<String>> = BTreeMap::new();
+    let mut app = Router::new();
+    for Route { spec, handler } in table() {
+        let methods = allow.entry(spec.path).or_default();
+        methods.push(spec.method.to_string());
+        // axum answers HEAD wherever it answers GET.
+        if spec.method == Method::GET {
+            methods.push("HEAD".to_owned());
+        }
+        let limit = match spec.body_limit {
+            BodyLimit::Default => config.max_body_bytes,
+            BodyLimit::Matrix => config.max_matrix_body_bytes,
+        };
+        // Auth wraps the body limit, so an unauthenticated client learns nothing but 401.
+        let handler = handler.layer(RequestBodyLimitLayer::new(limit));
+        let handler = match spec.access {
+            Access::Public => handler,
+            Access::Token => {
+                handler.layer(from_fn_with_state(state.clone(), middleware::require_token))
+            }
+            Access::TokenOrQuery => handler.layer(from_fn_with_state(
+                state.clone(),
+                middleware::require_token_or_query,
+            )),
+        };
+        app = app.route(spec.path, handler);
+    }
+
+    let app = app
+        // A 405 keeps axum's own answer (with its Allow header); the envelope middleware
+        // gives it the JSON body.
+        .fallback(not_found)
+        // The per-route RequestBodyLimitLayer above is the one limit; axum's own 2 MB
+        // default would otherwise cap the matrix routes below their configured limit.
+        .layer(DefaultBodyLimit::disable())
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::SERVICE_UNAVAILABLE,
+            config.request_timeout(),
+        ))
+        .layer(from_fn_with_state(
+            state.clone(),
+            middleware::record_metrics,
+        ))
+        .layer(from_fn_with_state(
+            Arc::new(
+                allow
+                    .into_iter()
+                    .map(|(path, methods)| (path, methods.join(",")))
+                    .collect::<BTreeMap<_, _>>(),
+            ) as middleware::AllowTable,
+            middleware::envelope_errors,
+        ));
+    let app = match cors_layer(&config) {
+        Some(cors) => app.layer(cors),
+        None => app,
+    };
+    // Outermost: the request id is set before the span opens so the span can carry it,
+    // and copied to the response after. Router::layer runs after routing, so the span
+    // sees the matched route.
+    app.layer(
+        ServiceBuilder::new()
+            .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
+            .layer(
+                TraceLayer::new_for_http()
+                    .make_span_with(middleware::make_span)
+                    .on_response(middleware::on_response),
+            )
+            .layer(PropagateRequestIdLayer::x_request_id()),
+    )
+    .with_state(state)
+}
+
+async fn not_found(uri: Uri) -> ApiError {
+    ApiError::route_not_found(uri.path())
+}
+
+/// `None` when no origins are configured: same-origin only, no CORS headers at all.
+fn cors_layer(config: &Config) -> Option<CorsLayer> {
+    if config.cors_origins.is_empty() {
+        return None;
+    }
+    let origin = if config.cors_origins.iter().any(|o| o == "*") {
+        AllowOrigin::any()
+    } else {
+        AllowOrigin::list(
+            config
+                .cors_origins
+                .iter()
+                .filter_map(|o| HeaderValue::from_str(o).ok()),
+        )
+    };
+    Some(
+        CorsLayer::new()
+            .allow_origin(origin)
+            .allow_methods([Method::GET, Method::POST, Method::DELETE])
+            .allow_headers([
+                axum::http::header::AUTHORIZATION,
+                axum::http::header::CONTENT_TYPE,
+                HeaderName::from_static("x-request-id"),
+            ])
+            .expose_headers([
+                axum::http::header::LOCATION,
+                HeaderName::from_static("x-request-id"),
+            ]),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    //! Router tests without a socket (`oneshot`); the real-server tests are in `tests/api`.
+
+    use axum::body::Body;
+    use axum::http::Request;
+    use http_body_util::BodyExt;
+    use tower::ServiceExt;
+
+    use super::*;
+
+    async fn call(app: Router, req: Request<Body>) -> (StatusCode, serde_json::Value) {
+        let response = app.oneshot(req).await.unwrap();
+        let status = response.status();
+        let bytes = response.into_body().collect().await.unwrap().to_bytes();
+        (
+            status,
+            serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null),
+        )
+    }
+
+    fn app(config: Config) -> Router {
+        router(AppState::new(config))
+    }
+
+    #[tokio::test]
+    async fn fallbacks_use_the_envelope() {
+        let (status, body) = call(
+            app(Config::default()),
+            Request::get("/nope").body(Body::empty()).unwrap(),
+        )
+        .await;
+        assert_eq!(status, StatusCode::NOT_FOUND);
+        assert_eq!(body["error"]["code"], "not_found");
+        let (status, body) = call(
+            app(Config::default()),
+            Request::put("/readyz").body(Body::empty()).unwrap(),
+        )
+        .await;
+        assert_eq!(status, StatusCode::METHOD_NOT_ALLOWED);
+        assert_eq!(body["error"]["code"], "method_not_allowed");
+    }
+
+    #[test]
+    fn the_table_has_no_duplicate_routes() {
+        let specs = route_specs();
+        for (i, a) in specs.iter().enumerate() {
+            for b in &specs[i + 1..] {
+                assert!(
+                    !(a.method == b.method && a.path == b.path),
+                    "{} {}",
+                    a.method,
+                    a.path
+                );
+            }
+        }
+    }
+}

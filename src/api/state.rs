@@ -1,0 +1,89 @@
+//! `AppState`: what every handler shares — configuration, readiness, the shutdown token,
+//! the task tracker for work that must be drained on shutdown, metrics, and the permits
+//! that bound concurrent CPU-heavy solves.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use tokio::sync::Semaphore;
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+use super::metrics::{Gauges, Metrics};
+use crate::config::Config;
+
+/// Shared, cheaply cloned server state.
+#[derive(Clone)]
+pub struct AppState {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    config: Config,
+    ready: AtomicBool,
+    shutdown: CancellationToken,
+    tasks: TaskTracker,
+    metrics: Metrics,
+    solve_permits: Arc<Semaphore>,
+}
+
+impl AppState {
+    /// Fresh state for `config`: ready, no tasks.
+    pub fn new(config: Config) -> Self {
+        let permits = config.max_concurrent_solves.max(1);
+        AppState {
+            inner: Arc::new(Inner {
+                config,
+                ready: AtomicBool::new(true),
+                shutdown: CancellationToken::new(),
+                tasks: TaskTracker::new(),
+                metrics: Metrics::default(),
+                solve_permits: Arc::new(Semaphore::new(permits)),
+            }),
+        }
+    }
+
+    /// The configuration the server was started with.
+    pub fn config(&self) -> &Config {
+        &self.inner.config
+    }
+
+    /// Whether `/readyz` answers 200.
+    pub fn is_ready(&self) -> bool {
+        self.inner.ready.load(Ordering::Acquire)
+    }
+
+    /// Turns readiness off (first step of shutdown); it never comes back on.
+    pub fn set_not_ready(&self) {
+        self.inner.ready.store(false, Ordering::Release);
+    }
+
+    /// Cancelled when the server stops: sessions and sockets watch it.
+    pub fn shutdown_token(&self) -> &CancellationToken {
+        &self.inner.shutdown
+    }
+
+    /// Tracks long-lived tasks (sessions, sockets) so shutdown can wait for them.
+    pub fn tasks(&self) -> &TaskTracker {
+        &self.inner.tasks
+    }
+
+    /// The metrics registry.
+    pub fn metrics(&self) -> &Metrics {
+        &self.inner.metrics
+    }
+
+    /// Permits bounding concurrent large solves.
+    pub fn solve_permits(&self) -> &Arc<Semaphore> {
+        &self.inner.solve_permits
+    }
+
+    /// Gauges read at scrape time.
+    pub fn gauges(&self) -> Gauges {
+        let total = self.inner.config.max_concurrent_solves.max(1);
+        Gauges {
+            ready: self.is_ready(),
+            solves_in_flight: total.saturating_sub(self.inner.solve_permits.available_permits()),
+        }
+    }
+}

@@ -1,0 +1,221 @@
+//! Server configuration: every flag of `auvswarm serve`, each also read from an
+//! `AUVSWARM_*` environment variable, with the documented defaults as constants.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+/// Default listen address: loopback only, so a bare `cargo run` never exposes the service.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
+/// Default request-body limit for every route but the standalone algorithms: 1 MiB.
+pub const DEFAULT_MAX_BODY_BYTES: usize = 1 << 20;
+/// Default request-body limit for `/v1/algorithms/*`: 64 MiB, enough for a
+/// 2000 x 2000 cost matrix written with full `f64` precision.
+pub const DEFAULT_MAX_MATRIX_BODY_BYTES: usize = 64 << 20;
+/// Default largest row or column count of a cost matrix.
+pub const DEFAULT_MAX_MATRIX_DIM: usize = 2000;
+/// Default largest number of points in a Prim request given by positions
+/// (O(n^2) distance evaluations but no n x n matrix, so it can exceed the matrix limit).
+pub const DEFAULT_MAX_POINTS: usize = 10_000;
+/// Default number of large algorithm solves that may run at once (one per core here).
+pub const DEFAULT_MAX_CONCURRENT_SOLVES: usize = 2;
+/// Default time budget of one HTTP request, seconds.
+pub const DEFAULT_REQUEST_TIMEOUT_SECS: u64 = 30;
+/// Default pause between readiness going off and the listener closing, seconds
+/// (lets a load balancer see `/readyz` fail before connections are refused).
+pub const DEFAULT_DRAIN_SECS: f64 = 0.0;
+/// Default bound on the whole graceful shutdown after the listener closes, seconds.
+pub const DEFAULT_SHUTDOWN_TIMEOUT_SECS: f64 = 10.0;
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per line, for log shippers.
+    Json,
+}
+
+/// Everything `auvswarm serve` can be told; `Config::default()` is what no flags and no
+/// environment give.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Config {
+    /// Address to listen on.
+    #[arg(long, env = "AUVSWARM_ADDR", default_value = DEFAULT_ADDR)]
+    pub addr: SocketAddr,
+
+    /// Bearer token required on every route but /healthz and /readyz; unset = no auth.
+    #[arg(long, env = "AUVSWARM_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+
+    /// Origins allowed by CORS, comma-separated, or `*` for any; empty = no CORS headers.
+    #[arg(long, env = "AUVSWARM_CORS_ORIGINS", value_delimiter = ',', value_parser = parse_origin)]
+    pub cors_origins: Vec<String>,
+
+    /// Largest request body, bytes (all routes but /v1/algorithms/*).
+    #[arg(long, env = "AUVSWARM_MAX_BODY_BYTES", default_value_t = DEFAULT_MAX_BODY_BYTES)]
+    pub max_body_bytes: usize,
+
+    /// Largest request body on /v1/algorithms/*, bytes.
+    #[arg(long, env = "AUVSWARM_MAX_MATRIX_BODY_BYTES", default_value_t = DEFAULT_MAX_MATRIX_BODY_BYTES)]
+    pub max_matrix_body_bytes: usize,
+
+    /// Largest row or column count of a cost matrix.
+    #[arg(long, env = "AUVSWARM_MAX_MATRIX_DIM", default_value_t = DEFAULT_MAX_MATRIX_DIM)]
+    pub max_matrix_dim: usize,
+
+    /// Largest number of positions in a Prim request.
+    #[arg(long, env = "AUVSWARM_MAX_POINTS", default_value_t = DEFAULT_MAX_POINTS)]
+    pub max_points: usize,
+
+    /// Large algorithm solves allowed to run at once; others wait (within the request timeout).
+    #[arg(long, env = "AUVSWARM_MAX_CONCURRENT_SOLVES", default_value_t = DEFAULT_MAX_CONCURRENT_SOLVES)]
+    pub max_concurrent_solves: usize,
+
+    /// Time budget of one HTTP request, seconds; past it the answer is 503 `timeout`.
+    #[arg(long, env = "AUVSWARM_REQUEST_TIMEOUT_SECS", default_value_t = DEFAULT_REQUEST_TIMEOUT_SECS)]
+    pub request_timeout_secs: u64,
+
+    /// Seconds between readiness going off and the listener closing on shutdown.
+    #[arg(long, env = "AUVSWARM_DRAIN_SECS", default_value_t = DEFAULT_DRAIN_SECS)]
+    pub drain_secs: f64,
+
+    /// Bound on the graceful shutdown once the listener is closed, seconds.
+    #[arg(long, env = "AUVSWARM_SHUTDOWN_TIMEOUT_SECS", default_value_t = DEFAULT_SHUTDOWN_TIMEOUT_SECS)]
+    pub shutdown_timeout_secs: f64,
+
+    /// Log format (the level comes from `RUST_LOG`, default `info`).
+    #[arg(long, env = "AUVSWARM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            addr: DEFAULT_ADDR
+                .parse()
+                .expect("DEFAULT_ADDR is a socket address"),
+            token: None,
+            cors_origins: Vec::new(),
+            max_body_bytes: DEFAULT_MAX_BODY_BYTES,
+            max_matrix_body_bytes: DEFAULT_MAX_MATRIX_BODY_BYTES,
+            max_matrix_dim: DEFAULT_MAX_MATRIX_DIM,
+            max_points: DEFAULT_MAX_POINTS,
+            max_concurrent_solves: DEFAULT_MAX_CONCURRENT_SOLVES,
+            request_timeout_secs: DEFAULT_REQUEST_TIMEOUT_SECS,
+            drain_secs: DEFAULT_DRAIN_SECS,
+            shutdown_timeout_secs: DEFAULT_SHUTDOWN_TIMEOUT_SECS,
+            log_format: LogFormat::Text,
+        }
+    }
+}
+
+impl Config {
+    /// The token, treating an empty `AUVSWARM_TOKEN=` as unset.
+    pub fn token(&self) -> Option<&str> {
+        self.token.as_deref().filter(|t| !t.is_empty())
+    }
+
+    /// Request time budget.
+    pub fn request_timeout(&self) -> Duration {
+        Duration::from_secs(self.request_timeout_secs.max(1))
+    }
+
+    /// Drain pause on shutdown.
+    pub fn drain(&self) -> Duration {
+        secs(self.drain_secs)
+    }
+
+    /// Bound on the graceful shutdown.
+    pub fn shutdown_timeout(&self) -> Duration {
+        secs(self.shutdown_timeout_secs)
+    }
+}
+
+/// An origin as browsers send it (`scheme://host[:port]`), or `*`; refused at startup
+/// rather than silently dropped by the CORS layer.
+fn parse_origin(s: &str) -> Result<String, String> {
+    let s = s.trim();
+    if s == "*" {
+        return Ok(s.to_owned());
+    }
+    let host = s
+        .strip_prefix("http://")
+        .or_else(|| s.strip_prefix("https://"));
+    match host {
+        Some(host) if !host.is_empty() && s.is_ascii() && !host.contains(['/', ' ', '?', '#']) => {
+            Ok(s.to_owned())
+        }
+        _ => Err(format!(
+            "`{s}` is not an origin like https://dash.example:8443 (no path, no trailing slash) or `*`"
+        )),
+    }
+}
+
+/// Non-finite or negative seconds (a typo in an env var) fall back to zero rather than panic.
+fn secs(s: f64) -> Duration {
+    Duration::try_from_secs_f64(s).unwrap_or(Duration::ZERO)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrapper {
+        #[command(flatten)]
+        config: Config,
+    }
+
+    #[test]
+    fn clap_defaults_match_default_impl() {
+        // Parsing no flags must give the documented defaults; env vars are not set in tests
+        // for these names, so this compares the two sources of defaults.
+        let parsed = Wrapper::try_parse_from(["auvswarm"]).unwrap().config;
+        let default = Config::default();
+        assert_eq!(parsed.addr, default.addr);
+        assert_eq!(parsed.max_body_bytes, default.max_body_bytes);
+        assert_eq!(parsed.max_matrix_body_bytes, default.max_matrix_body_bytes);
+        assert_eq!(parsed.max_matrix_dim, default.max_matrix_dim);
+        assert_eq!(parsed.max_points, default.max_points);
+        assert_eq!(parsed.max_concurrent_solves, default.max_concurrent_solves);
+        assert_eq!(parsed.request_timeout_secs, default.request_timeout_secs);
+        assert_eq!(parsed.log_format, default.log_format);
+    }
+
+    #[test]
+    fn cors_origins_are_comma_separated_and_empty_token_is_none() {
+        let c = Wrapper::try_parse_from([
+            "auvswarm",
+            "--cors-origins",
+            "http://a.example,http://b.example",
+            "--token",
+            "",
+        ])
+        .unwrap()
+        .config;
+        assert_eq!(c.cors_origins, ["http://a.example", "http://b.example"]);
+        assert_eq!(c.token(), None);
+    }
+
+    #[test]
+    fn origins_are_checked_at_startup() {
+        assert_eq!(parse_origin("*").unwrap(), "*");
+        assert_eq!(
+            parse_origin("http://localhost:3000").unwrap(),
+            "http://localhost:3000"
+        );
+        assert!(parse_origin("https://dash.example/").is_err());
+        assert!(parse_origin("dash.example").is_err());
+        assert!(parse_origin("https://").is_err());
+        assert!(Wrapper::try_parse_from(["auvswarm", "--cors-origins", "ftp://x"]).is_err());
+    }
+
+    #[test]
+    fn bad_seconds_do_not_panic() {
+        assert_eq!(secs(f64::NAN), Duration::ZERO);
+        assert_eq!(secs(-1.0), Duration::ZERO);
+        assert_eq!(secs(1.5), Duration::from_millis(1500));
+    }
+}

@@ -1,0 +1,139 @@
+//! The contract between `openapi.yaml`, the router and the example files: the spec's
+//! operations are exactly the router's routes, public exactly where the router needs no
+//! token, its error codes are exactly `ErrorCode::ALL`, and every example validates.
+
+use std::collections::BTreeSet;
+
+use auvswarm::api::{Access, ErrorCode, route_specs};
+use serde_json::{Value, json};
+
+fn spec() -> Value {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi.yaml")).unwrap();
+    serde_yaml_ng::from_str(&text).expect("openapi.yaml is YAML")
+}
+
+const METHODS: [&str; 8] = [
+    "get", "put", "post", "delete", "options", "head", "patch", "trace",
+];
+
+fn operations(spec: &Value) -> impl Iterator<Item = (String, String, &Value)> {
+    spec["paths"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .flat_map(|(path, item)| {
+            item.as_object()
+                .unwrap()
+                .iter()
+                .filter(|(k, _)| METHODS.contains(&k.as_str()))
+                .map(move |(method, op)| (method.to_uppercase(), path.clone(), op))
+        })
+}
+
+#[test]
+fn spec_is_openapi_3_1() {
+    let spec = spec();
+    assert_eq!(spec["openapi"], "3.1.0");
+}
+
+#[test]
+fn spec_operations_are_the_router_routes() {
+    let spec = spec();
+    let in_spec: BTreeSet<(String, String)> = operations(&spec).map(|(m, p, _)| (m, p)).collect();
+    let in_router: BTreeSet<(String, String)> = route_specs()
+        .into_iter()
+        .map(|r| (r.method.to_string(), r.path.to_owned()))
+        .collect();
+    assert_eq!(in_spec, in_router, "spec (left) vs router (right)");
+}
+
+#[test]
+fn spec_security_matches_route_access() {
+    let spec = spec();
+    for route in route_specs() {
+        let op = &spec["paths"][route.path][route.method.as_str().to_lowercase()];
+        let public_in_spec = op.get("security") == Some(&json!([]));
+        assert_eq!(
+            public_in_spec,
+            route.access == Access::Public,
+            "{} {}: spec security vs router access {:?}",
+            route.method,
+            route.path,
+            route.access
+        );
+    }
+}
+
+#[test]
+fn every_operation_documents_its_errors_and_an_operation_id() {
+    let spec = spec();
+    let mut ids = BTreeSet::new();
+    for (method, path, op) in operations(&spec) {
+        assert!(
+            op["responses"].get("default").is_some(),
+            "{method} {path}: no default (error) response"
+        );
+        let id = op["operationId"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{method} {path}: no operationId"));
+        assert!(ids.insert(id.to_owned()), "duplicate operationId {id}");
+    }
+}
+
+#[test]
+fn spec_error_codes_are_the_servers() {
+    let spec = spec();
+    let in_spec: Vec<&str> = spec["components"]["schemas"]["ErrorCode"]["enum"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap())
+        .collect();
+    let in_code: Vec<&str> = ErrorCode::ALL.iter().map(|c| c.as_str()).collect();
+    assert_eq!(in_spec, in_code);
+}
+
+/// A validator for the schema at `pointer` (`#/components/schemas/X`), resolving `$ref`s
+/// inside the whole spec: the spec itself is the root resource, with a `$ref` added at the
+/// top (2020-12 allows `$ref` beside other keywords, and unknown keywords such as `paths`
+/// are ignored).
+fn validator(spec: &Value, pointer: &str) -> jsonschema::Validator {
+    let mut root = spec.clone();
+    let obj = root.as_object_mut().unwrap();
+    obj.insert(
+        "$schema".into(),
+        json!("https://json-schema.org/draft/2020-12/schema"),
+    );
+    obj.insert("$ref".into(), json!(pointer));
+    jsonschema::validator_for(&root).unwrap_or_else(|e| panic!("{pointer}: {e}"))
+}
+
+fn assert_valid(v: &jsonschema::Validator, instance: &Value, what: &str) {
+    let errors: Vec<String> = v
+        .iter_errors(instance)
+        .map(|e| format!("{} at {}", e, e.instance_path()))
+        .collect();
+    assert!(errors.is_empty(), "{what}: {errors:#?}");
+}
+
+#[test]
+fn inline_request_examples_validate_against_their_operation_schema() {
+    let spec = spec();
+    for (method, path, op) in operations(&spec) {
+        let Some(media) = op.pointer("/requestBody/content/application~1json") else {
+            continue;
+        };
+        let pointer = media["schema"]["$ref"]
+            .as_str()
+            .expect("request schemas are $refs");
+        let v = validator(&spec, pointer);
+        for (name, example) in media["examples"].as_object().into_iter().flatten() {
+            assert_valid(
+                &v,
+                &example["value"],
+                &format!("{method} {path} example {name}"),
+            );
+        }
+    }
+}

@@ -1,0 +1,9 @@
+//! The server's integration tests: one binary, a real server per test on 127.0.0.1:0,
+//! driven over HTTP with reqwest. Every loop is bounded and every wait has a timeout.
+
+mod helpers;
+
+mod auth;
+mod contract;
+mod ops;
+mod shutdown;
