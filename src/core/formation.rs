@@ -1,1 +1,188 @@
-//! Formation slots, the communication tree and slot reassignment (paper sec. 3.1, MODEL §6).
+//! Formation slots, the directed communication tree and slot reassignment
+//! (paper sec. 3.1, Algorithms 1-2; MODEL §6).
+//!
+//! Vehicles are named by id: 0 is the leader, followers keep the scenario's ids.
+//! Everything is ordered by id so results are deterministic.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::core::error::SimError;
+use crate::core::graph::hungarian::hungarian;
+use crate::core::graph::prim::prim_positions;
+
+/// Id of the (virtual) leader.
+pub const LEADER: u32 = 0;
+
+/// A directed spanning tree rooted at the leader: each member follower's parent.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Tree {
+    /// follower id → parent id (0 = leader).
+    pub parent: BTreeMap<u32, u32>,
+    /// Sum of the edge weights under the metric that built it, m.
+    pub cost: f64,
+}
+
+impl Tree {
+    /// Followers in an order where every parent comes before its children
+    /// (breadth first from the leader, children by id), so control laws that
+    /// need the parent's acceleration have it.
+    pub fn order(&self) -> Vec<u32> {
+        let mut children: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+        for (c, p) in &self.parent {
+            children.entry(*p).or_default().push(*c);
+        }
+        let mut out = Vec::with_capacity(self.parent.len());
+        let mut queue = std::collections::VecDeque::from([LEADER]);
+        while let Some(v) = queue.pop_front() {
+            if let Some(cs) = children.get(&v) {
+                for c in cs {
+                    out.push(*c);
+                    queue.push_back(*c);
+                }
+            }
+        }
+        out
+    }
+
+    /// Parent of `id`, if `id` is in the tree.
+    pub fn parent_of(&self, id: u32) -> Option<u32> {
+        self.parent.get(&id).copied()
+    }
+}
+
+/// Euclidean distance between two points, m.
+pub fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let dx = a[0] - b[0];
+    let dy = a[1] - b[1];
+    let dz = a[2] - b[2];
+    (dx * dx + dy * dy + dz * dz).sqrt()
+}
+
+/// Prim (Algorithm 1) over the leader at `leader` and `members` (id, position):
+/// the minimum spanning tree rooted at the leader, oriented away from it.
+pub fn prim_tree(leader: [f64; 3], members: &[(u32, [f64; 3])]) -> Result<Tree, SimError> {
+    let mut points = Vec::with_capacity(members.len() + 1);
+    points.push(leader);
+    points.extend(members.iter().map(|(_, p)| *p));
+    let mst = prim_positions(&points, 0)?;
+    let id_of = |v: usize| if v == 0 { LEADER } else { members[v - 1].0 };
+    let parent = (1..points.len())
+        .map(|v| {
+            let p = mst.parent[v].expect("Prim gives every non-root vertex a parent");
+            (id_of(v), id_of(p))
+        })
+        .collect();
+    Ok(Tree {
+        parent,
+        cost: mst.total,
+    })
+}
+
+/// The cost of a given tree under the positions `pos(id)` (leader included).
+pub fn tree_cost(parent: &BTreeMap<u32, u32>, pos: impl Fn(u32) -> [f64; 3]) -> f64 {
+    parent.iter().map(|(c, p)| distance(&pos(*c), &pos(*p))).sum()
+}
+
+/// Result of a slot reassignment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SlotAssignment {
+    /// follower id → index of its new slot (0-based, in the order the slots were listed).
+    pub slot_of: BTreeMap<u32, usize>,
+    /// Followers that got no slot (more followers than slots).
+    pub unassigned: Vec<u32>,
+    /// Total distance, m.
+    pub cost: f64,
+}
+
+/// Hungarian (Algorithm 2): assigns `members` (id, position relative to the leader)
+/// to `slots` minimising the summed distance; rectangular problems leave followers
+/// or slots free.
+pub fn assign_slots(members: &[(u32, [f64; 3])], slots: &[[f64; 3]]) -> Result<SlotAssignment, SimError> {
+    if members.is_empty() {
+        return Ok(SlotAssignment {
+            slot_of: BTreeMap::new(),
+            unassigned: Vec::new(),
+            cost: 0.0,
+        });
+    }
+    let cost: Vec<Vec<Option<f64>>> = members
+        .iter()
+        .map(|(_, p)| slots.iter().map(|s| Some(distance(p, s))).collect())
+        .collect();
+    let a = hungarian(&cost, false)?;
+    let mut slot_of = BTreeMap::new();
+    let mut unassigned = Vec::new();
+    for (row, col) in a.row_to_col.iter().enumerate() {
+        match col {
+            Some(c) => {
+                slot_of.insert(members[row].0, *c);
+            }
+            None => unassigned.push(members[row].0),
+        }
+    }
+    Ok(SlotAssignment {
+        slot_of,
+        unassigned,
+        cost: a.total,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_hexagon() -> Vec<(u32, [f64; 3])> {
+        vec![
+            (2, [-3.0, 4.0, 0.0]),
+            (3, [-3.0, 8.0, 0.0]),
+            (4, [3.0, 8.0, 0.0]),
+            (5, [0.0, 12.0, 0.0]),
+        ]
+    }
+
+    #[test]
+    fn paper_comm_loss_tree() {
+        // MODEL §6: after AUV-1 is lost, 0→2, 2→3, 3→5, 5→4, total 19.
+        let t = prim_tree([0.0; 3], &paper_hexagon()).unwrap();
+        assert_eq!(t.parent, BTreeMap::from([(2, 0), (3, 2), (5, 3), (4, 5)]));
+        assert!((t.cost - 19.0).abs() < 1e-9);
+        assert_eq!(t.order(), vec![2, 3, 5, 4]);
+    }
+
+    #[test]
+    fn paper_formation_change() {
+        // MODEL §6: AUV-2→①, AUV-3→②, AUV-4→③, AUV-5→④, cost 13; star tree at ②, cost 14.
+        let slots = [[-3.0, 4.0, 0.0], [0.0, 4.0, 0.0], [3.0, 4.0, 0.0], [0.0, 8.0, 0.0]];
+        let a = assign_slots(&paper_hexagon(), &slots).unwrap();
+        assert_eq!(a.slot_of, BTreeMap::from([(2, 0), (3, 1), (4, 2), (5, 3)]));
+        assert!((a.cost - 13.0).abs() < 1e-9);
+        let members: Vec<_> = a.slot_of.iter().map(|(id, s)| (*id, slots[*s])).collect();
+        let t = prim_tree([0.0; 3], &members).unwrap();
+        assert_eq!(t.parent, BTreeMap::from([(3, 0), (2, 3), (4, 3), (5, 3)]));
+        assert!((t.cost - 14.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn more_followers_than_slots_leaves_the_farthest_out() {
+        let a = assign_slots(&paper_hexagon(), &[[-3.0, 4.0, 0.0], [-3.0, 8.0, 0.0]]).unwrap();
+        assert_eq!(a.unassigned, vec![4, 5]);
+        assert!((a.cost - 0.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn explicit_paper_tree_cost() {
+        // Initial tree 0→1, 1→2, 2→3, 3→5, 1→4 over the hexagon: 5 + 6 + 4 + 5 + 4 = 24.
+        let slots = BTreeMap::from([
+            (0, [0.0, 0.0, 0.0]),
+            (1, [3.0, 4.0, 0.0]),
+            (2, [-3.0, 4.0, 0.0]),
+            (3, [-3.0, 8.0, 0.0]),
+            (4, [3.0, 8.0, 0.0]),
+            (5, [0.0, 12.0, 0.0]),
+        ]);
+        let parent = BTreeMap::from([(1, 0), (2, 1), (3, 2), (5, 3), (4, 1)]);
+        assert!((tree_cost(&parent, |id| slots[&id]) - 24.0).abs() < 1e-9);
+    }
+}

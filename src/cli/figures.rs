@@ -1,0 +1,103 @@
+//! Turns a finished simulation's telemetry into the plot module's series and writes
+//! the paper-style figures (Figs. 8-17).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::cli::plots::{self, FollowerSeries, PlotInput};
+use crate::core::math::Vector6;
+use crate::core::sim::Simulation;
+use crate::core::vehicle::kinematics::jacobian;
+
+/// One series per follower, in id order.
+pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
+    let mut by_id: BTreeMap<u32, FollowerSeries> = BTreeMap::new();
+    for r in sim.telemetry() {
+        let s = by_id.entry(r.vehicle).or_insert_with(|| FollowerSeries {
+            id: r.vehicle,
+            t: Vec::new(),
+            eta: Vec::new(),
+            x2_true: Vec::new(),
+            x2_hat: Vec::new(),
+            dl_true: Vec::new(),
+            dl_hat: Vec::new(),
+            z1: Vec::new(),
+            lower: Vec::new(),
+            upper: Vec::new(),
+            tau: Vec::new(),
+            triggered: Vec::new(),
+            active: Vec::new(),
+        });
+        let eta = Vector6::from(r.eta);
+        let x2 = jacobian(&eta).map(|j| j * Vector6::from(r.v)).unwrap_or_else(|_| Vector6::repeat(f64::NAN));
+        s.t.push(r.t);
+        s.eta.push(r.eta);
+        s.x2_true.push([x2[0], x2[1], x2[2], x2[3], x2[4], x2[5]]);
+        s.x2_hat.push(r.x2_hat);
+        s.dl_true.push(r.dl_true);
+        s.dl_hat.push(r.dl_hat);
+        s.z1.push(r.z1);
+        s.lower.push(r.lower);
+        s.upper.push(r.upper);
+        s.tau.push(r.tau_act);
+        s.triggered.push(r.triggered);
+        s.active.push(r.active);
+    }
+    by_id.into_values().collect()
+}
+
+fn event_markers(sim: &Simulation) -> Vec<(f64, String)> {
+    sim.event_log()
+        .iter()
+        .filter_map(|e| {
+            let ev = e.event.as_ref()?;
+            let label = match ev.vehicle() {
+                Some(v) => format!("{} AUV-{v}", ev.kind()),
+                None => ev.kind().to_string(),
+            };
+            Some((e.t, label))
+        })
+        .collect()
+}
+
+/// The follower the single-vehicle figures show: AUV-2 as in the paper when present.
+fn focus(sim: &Simulation) -> u32 {
+    let ids: Vec<u32> = sim.follower_ids().collect();
+    if ids.contains(&2) { 2 } else { ids[0] }
+}
+
+/// Writes every run figure into `dir`.
+pub fn write_run_figures(dir: &Path, sim: &Simulation) -> anyhow::Result<Vec<PathBuf>> {
+    let followers = follower_series(sim);
+    let leader_ref = &sim.scenario().leader;
+    let mut times: Vec<f64> = followers.first().map(|f| f.t.clone()).unwrap_or_default();
+    times.dedup();
+    let leader: Vec<(f64, [f64; 6])> = times
+        .iter()
+        .map(|t| {
+            let (p, _, _) = leader_ref.evaluate(*t);
+            (*t, [p[0], p[1], p[2], p[3], p[4], p[5]])
+        })
+        .collect();
+    let title = format!("{} — {}, seed {}", sim.scenario().name, sim.summary().controller, sim.scenario().seed);
+    let events = event_markers(sim);
+    let input = PlotInput {
+        title: &title,
+        leader: &leader,
+        followers: &followers,
+        tau_max: sim.scenario().tau_max,
+        focus: focus(sim),
+        trigger_window: (20.0_f64.min(sim.scenario().duration_s * 0.2), 30.0_f64.min(sim.scenario().duration_s * 0.3)),
+        events: &events,
+    };
+    plots::write_figures(dir, &input)
+}
+
+/// Fig. 17: the two controllers' errors overlaid.
+pub fn write_comparison(dir: &Path, a: &Simulation, b: &Simulation) -> anyhow::Result<PathBuf> {
+    let sa = follower_series(a);
+    let sb = follower_series(b);
+    let na = a.summary().controller;
+    let nb = b.summary().controller;
+    plots::write_comparison(dir, (&na, &sa), (&nb, &sb), focus(a), &event_markers(a))
+}

@@ -1,0 +1,276 @@
+//! `auvswarm run` and `auvswarm scenario`: headless runs that write telemetry, events,
+//! a summary and figures, and the built-in presets as JSON.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+
+use crate::core::control::ControllerConfig;
+use crate::core::scenario::{self, Scenario};
+use crate::core::sim::{Simulation, Summary, TelemetryRow};
+
+/// Options of `auvswarm run`.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// A preset name or a scenario file.
+    pub scenario: String,
+    /// Output directory (created if missing).
+    pub out: PathBuf,
+    /// Replace the scenario's controller by this one's defaults (`ppfntsmc`, `ftitsmc`).
+    pub controller: Option<String>,
+    /// Override the seed.
+    pub seed: Option<u64>,
+    /// Also run the comparison controller and write the Fig. 17 overlay.
+    pub compare: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Loads a scenario from a preset name or a JSON file.
+pub fn load_scenario(name_or_path: &str) -> anyhow::Result<Scenario> {
+    if let Some(s) = scenario::preset(name_or_path) {
+        return Ok(s);
+    }
+    let path = Path::new(name_or_path);
+    if !path.exists() {
+        bail!(
+            "{name_or_path}: neither a preset ({}) nor a file",
+            scenario::PRESETS.join(", ")
+        );
+    }
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let s: Scenario = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(s)
+}
+
+/// The controller defaults selected by `--controller NAME`.
+pub fn controller_by_name(name: &str) -> anyhow::Result<ControllerConfig> {
+    let json = format!(r#"{{"kind": "{name}"}}"#);
+    serde_json::from_str(&json).map_err(|_| anyhow::anyhow!("--controller: unknown controller {name:?} (ppfntsmc, ftitsmc)"))
+}
+
+/// Runs a scenario to the end with an optional progress bar; returns the simulation and the wall time of the stepping alone.
+pub fn simulate(scenario: Scenario, seed: Option<u64>, quiet: bool) -> anyhow::Result<(Simulation, f64)> {
+    let mut sim = Simulation::new(scenario, seed).map_err(|e| anyhow::anyhow!("scenario: {e}"))?;
+    let total = sim.total_steps();
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(total);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} samples ({per_sec}) {msg}")
+                .expect("static template"),
+        );
+        b
+    };
+    let chunk = (total / 200).max(1);
+    let mut wall = 0.0;
+    loop {
+        let start = Instant::now();
+        let mut running = true;
+        for _ in 0..chunk {
+            running = sim.step().running;
+            if !running {
+                break;
+            }
+        }
+        wall += start.elapsed().as_secs_f64();
+        bar.set_position(sim.step_index());
+        bar.set_message(format!("t = {:.1} s", sim.time()));
+        if !running {
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    Ok((sim, wall))
+}
+
+/// `auvswarm run`: returns the process exit status.
+pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
+    let mut scenario = load_scenario(&opts.scenario)?;
+    if let Some(name) = &opts.controller {
+        scenario.controller = controller_by_name(name)?;
+    }
+    for w in scenario.validate().map_err(|e| anyhow::anyhow!("scenario: {e}"))? {
+        eprintln!("warning: {}: {}", w.field, w.message);
+    }
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    let (sim, wall) = simulate(scenario.clone(), opts.seed, opts.quiet)?;
+    let mut summary = sim.summary();
+    summary.wall_time_s = Some(wall);
+    write_outputs(&opts.out, &sim, &summary)?;
+    print!("{}", summary_table(&summary, sim.sample_time()));
+    if opts.compare {
+        let other = match scenario.controller {
+            ControllerConfig::Ftitsmc(_) => "ppfntsmc",
+            _ => "ftitsmc",
+        };
+        let mut alt = scenario.clone();
+        alt.controller = controller_by_name(other)?;
+        let (alt_sim, alt_wall) = simulate(alt, opts.seed, opts.quiet)?;
+        let mut alt_summary = alt_sim.summary();
+        alt_summary.wall_time_s = Some(alt_wall);
+        let dir = opts.out.join(other);
+        std::fs::create_dir_all(&dir)?;
+        write_outputs(&dir, &alt_sim, &alt_summary)?;
+        println!("\ncomparison controller ({other}), outputs in {}:", dir.display());
+        print!("{}", summary_table(&alt_summary, alt_sim.sample_time()));
+        crate::cli::figures::write_comparison(&opts.out, &sim, &alt_sim)?;
+    }
+    Ok(match summary.status {
+        crate::core::sim::SimStatus::Failed { .. } => 1,
+        _ => 0,
+    })
+}
+
+/// Writes telemetry.csv, events.json, summary.json, scenario.json and the figures into `dir`.
+pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow::Result<()> {
+    let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
+    write_telemetry_csv(&mut csv, sim.telemetry().iter())?;
+    csv.flush()?;
+    std::fs::write(dir.join("events.json"), serde_json::to_string_pretty(sim.event_log())?)?;
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(summary)?)?;
+    std::fs::write(dir.join("scenario.json"), serde_json::to_string_pretty(sim.scenario())?)?;
+    crate::cli::figures::write_run_figures(dir, sim)?;
+    Ok(())
+}
+
+/// The CSV header of [`write_telemetry_csv`].
+pub fn telemetry_header() -> String {
+    let mut h = String::from("t,vehicle,x,y,z,phi,theta,psi,u,v,w,p,q,r");
+    for group in [
+        "x2_hat", "dl_true", "dl_hat", "z1", "rho", "lower", "upper", "s", "u_cmd", "tau_cmd", "tau_act",
+    ] {
+        for k in 1..=6 {
+            let _ = write!(h, ",{group}_{k}");
+        }
+    }
+    for k in 1..=6 {
+        let _ = write!(h, ",trig_{k}");
+    }
+    h.push_str(",parent,active,vc_n,vc_e,vc_d");
+    h
+}
+
+fn num(out: &mut String, x: f64) {
+    // Shortest round-trip form, so the CSV carries every bit; NaN (not applicable) stays empty.
+    if x.is_finite() {
+        let _ = write!(out, ",{x}");
+    } else {
+        out.push(',');
+    }
+}
+
+/// Writes telemetry rows as CSV (one row per sample and follower).
+pub fn write_telemetry_csv<'a>(
+    w: &mut impl std::io::Write,
+    rows: impl Iterator<Item = &'a TelemetryRow>,
+) -> std::io::Result<()> {
+    writeln!(w, "{}", telemetry_header())?;
+    let mut line = String::with_capacity(2048);
+    for r in rows {
+        line.clear();
+        let _ = write!(line, "{},{}", r.t, r.vehicle);
+        for group in [
+            &r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat, &r.z1, &r.rho, &r.lower, &r.upper, &r.s, &r.u,
+            &r.tau_cmd, &r.tau_act,
+        ] {
+            for x in group {
+                num(&mut line, *x);
+            }
+        }
+        for k in 0..6 {
+            let _ = write!(line, ",{}", (r.triggered >> k) & 1);
+        }
+        match r.parent {
+            Some(p) => {
+                let _ = write!(line, ",{p}");
+            }
+            None => line.push(','),
+        }
+        let _ = write!(line, ",{}", r.active as u8);
+        for x in r.vc {
+            num(&mut line, x);
+        }
+        writeln!(w, "{line}")?;
+    }
+    Ok(())
+}
+
+fn fmt6(v: &[f64; 6], prec: usize) -> String {
+    v.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(" ")
+}
+
+/// A readable summary table for the terminal.
+pub fn summary_table(s: &Summary, ts: f64) -> String {
+    let mut out = String::new();
+    let wall = s.wall_time_s.unwrap_or(f64::NAN);
+    let _ = writeln!(
+        out,
+        "scenario {} | controller {} | seed {} | {} samples ({} s) | wall {:.3} s | {:.0}x real time",
+        s.scenario,
+        s.controller,
+        s.seed,
+        s.samples,
+        s.duration_s,
+        wall,
+        s.samples as f64 * ts / wall
+    );
+    let _ = writeln!(out, "status: {:?}", s.status);
+    let _ = writeln!(
+        out,
+        "{:>3} {:>8} {:>6} {:>9} {:>9} {:>7}  {:<41} {:<29}",
+        "id", "lost_at", "viol", "settle_s", "overshoot", "sat%", "max|z1| last window", "trigger ratio"
+    );
+    for f in &s.followers {
+        let overshoot = f.phases.iter().map(|p| p.overshoot_percent).fold(0.0, f64::max);
+        let sat = f.saturated_fraction.iter().cloned().fold(0.0, f64::max) * 100.0;
+        let _ = writeln!(
+            out,
+            "{:>3} {:>8} {:>6} {:>9} {:>8.1}% {:>6.1}%  {:<41} {:<29}",
+            f.id,
+            f.active_until_s.map_or("-".into(), |t| format!("{t:.2}")),
+            f.bound_violations,
+            f.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
+            overshoot,
+            sat,
+            f.max_abs_error_last_10s.map_or("-".into(), |m| fmt6(&m, 4)),
+            fmt6(&f.trigger_ratio, 2),
+        );
+    }
+    for r in &s.reconfigurations {
+        let parents: Vec<String> = r.parent.iter().map(|(c, p)| format!("{p}→{c}")).collect();
+        let _ = write!(out, "t = {:>6.2} s {:<16} tree [{}] cost {:.3}", r.t, r.cause, parents.join(", "), r.tree_cost);
+        if let (Some(a), Some(c)) = (&r.assignment, r.assignment_cost) {
+            let slots: Vec<String> = a.iter().map(|(v, s)| format!("{v}→slot {}", s + 1)).collect();
+            let _ = write!(out, "; assignment [{}] cost {c:.3}", slots.join(", "));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// `auvswarm scenario [NAME]`: prints a preset as JSON (or lists them).
+pub fn scenario_command(name: Option<&str>) -> i32 {
+    match name {
+        None => {
+            for p in scenario::PRESETS {
+                println!("{p}");
+            }
+            0
+        }
+        Some(n) => match scenario::preset(n) {
+            Some(s) => {
+                println!("{}", serde_json::to_string_pretty(&s).expect("scenarios serialise"));
+                0
+            }
+            None => {
+                eprintln!("scenario: unknown preset {n:?} (known: {})", scenario::PRESETS.join(", "));
+                super::EXIT_BAD_INPUT
+            }
+        },
+    }
+}
