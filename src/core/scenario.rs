@@ -729,6 +729,39 @@ pub fn paper() -> Scenario {
     }
 }
 
+/// A generated swarm of `n` followers on a square lattice behind the leader (4 m spacing),
+/// each starting 1 m off its slot, with the paper's vehicle, controller and current and a
+/// Prim tree; for scaling studies.
+pub fn swarm(n: usize) -> Scenario {
+    let mut s = paper();
+    s.name = format!("swarm-{n}");
+    s.events.clear();
+    s.tree = TreeSpec::Prim;
+    let side = (n as f64).sqrt().ceil() as usize;
+    let (eta_d, _, _) = LeaderReference::default().evaluate(0.0);
+    s.followers = (0..n)
+        .map(|i| {
+            let slot = [4.0 * (i % side) as f64 - 2.0 * (side - 1) as f64, 4.0 * (1 + i / side) as f64, 0.0];
+            let mut eta = [0.0; 6];
+            for c in 0..3 {
+                eta[c] = eta_d[c] + slot[c] + if c == i % 3 { 1.0 } else { 0.0 };
+            }
+            eta[3] = eta_d[3];
+            FollowerSpec {
+                id: i as u32 + 1,
+                slot,
+                initial: InitialState { eta, v: [0.0; 6] },
+                rho0: 3.0,
+                tp_s: 8.0,
+                fault: None,
+                vehicle: None,
+                controller: None,
+            }
+        })
+        .collect();
+    s
+}
+
 /// The paper's scenario with the printed gains, ρ0 and trigger (expected to break its bounds; MODEL §9).
 pub fn paper_literal() -> Scenario {
     let mut s = paper();
@@ -752,6 +785,13 @@ mod tests {
             let back: Scenario = serde_json::from_str(&text).unwrap();
             assert_eq!(back, s, "{name} round-trips through JSON");
         }
+    }
+
+    #[test]
+    fn generated_swarm_is_valid() {
+        let s = swarm(10);
+        assert_eq!(s.followers.len(), 10);
+        assert!(s.validate().unwrap().is_empty());
     }
 
     #[test]

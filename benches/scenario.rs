@@ -1,0 +1,54 @@
+//! Whole-scenario benchmarks (issue 4 performance goal): the paper scenario end to end,
+//! and the cost per sample of generated swarms of 5, 20 and 100 followers.
+
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use std::hint::black_box;
+
+use auvswarm::core::scenario;
+use auvswarm::core::sim::Simulation;
+
+fn paper_scenario(c: &mut Criterion) {
+    let mut g = c.benchmark_group("paper_scenario");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(10_000));
+    g.bench_function("100s_5_followers", |b| {
+        b.iter(|| {
+            let mut sim = Simulation::new(scenario::paper(), Some(1)).unwrap();
+            sim.run_to_end();
+            black_box(sim.step_index())
+        })
+    });
+    g.finish();
+}
+
+fn swarm_per_sample(c: &mut Criterion) {
+    let mut g = c.benchmark_group("swarm_100_samples");
+    g.sample_size(10);
+    for n in [5usize, 20, 100] {
+        g.throughput(Throughput::Elements(100 * n as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
+            let mut s = scenario::swarm(n);
+            s.telemetry.every = 10;
+            let base = Simulation::new(s, Some(1)).unwrap();
+            drop(base);
+            b.iter_batched(
+                || {
+                    let mut s = scenario::swarm(n);
+                    s.telemetry.every = 10;
+                    Simulation::new(s, Some(1)).unwrap()
+                },
+                |mut sim| {
+                    for _ in 0..100 {
+                        sim.step();
+                    }
+                    black_box(sim.step_index())
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, paper_scenario, swarm_per_sample);
+criterion_main!(benches);
