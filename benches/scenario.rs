@@ -27,10 +27,6 @@ fn swarm_per_sample(c: &mut Criterion) {
     for n in [5usize, 20, 100] {
         g.throughput(Throughput::Elements(100 * n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
-            let mut s = scenario::swarm(n);
-            s.telemetry.every = 10;
-            let base = Simulation::new(s, Some(1)).unwrap();
-            drop(base);
             b.iter_batched(
                 || {
                     let mut s = scenario::swarm(n);
