@@ -1,1 +1,99 @@
-//! Fixed-step RK4 integration with zero-order-hold input (MODEL §7).
+//! Fixed-step classical RK4 with zero-order-hold input (MODEL §7), generic over any `Copy` state
+//! with `+` and `* f64` (a [`PlantState`](crate::core::vehicle::PlantState), an nalgebra
+//! `SVector`, or a caller's combined plant-plus-observer state). Stage times are `t`, `t + h/2`
+//! and `t + h`; the caller supplies `t = step_index · h` from an integer clock. Nothing is
+//! allocated: states live on the stack.
+
+use std::ops::{Add, Mul};
+
+use crate::core::error::SimError;
+
+/// A system `ẏ = f(t, y)` that writes its derivative into an out-parameter.
+pub trait OdeSystem<S> {
+    /// Writes `f(t, y)` into `dy`.
+    fn derivative(&self, t: f64, y: &S, dy: &mut S) -> Result<(), SimError>;
+}
+
+/// One classical RK4 step of length `h` from time `t`:
+/// `y ← y + h/6 (k1 + 2 k2 + 2 k3 + k4)`. If any stage fails, `y` is left unchanged.
+#[inline]
+pub fn rk4_step<S, F>(mut f: F, t: f64, h: f64, y: &mut S) -> Result<(), SimError>
+where
+    S: Copy + Add<Output = S> + Mul<f64, Output = S>,
+    F: FnMut(f64, &S) -> Result<S, SimError>,
+{
+    let half = 0.5 * h;
+    let y0 = *y;
+    let k1 = f(t, &y0)?;
+    let k2 = f(t + half, &(y0 + k1 * half))?;
+    let k3 = f(t + half, &(y0 + k2 * half))?;
+    let k4 = f(t + h, &(y0 + k3 * h))?;
+    *y = y0 + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+    Ok(())
+}
+
+/// [`rk4_step`] for an [`OdeSystem`].
+#[inline]
+pub fn rk4_step_system<S, Y>(sys: &Y, t: f64, h: f64, y: &mut S) -> Result<(), SimError>
+where
+    S: Copy + Add<Output = S> + Mul<f64, Output = S>,
+    Y: OdeSystem<S> + ?Sized,
+{
+    rk4_step(
+        |ts, ys: &S| {
+            let mut dy = *ys;
+            sys.derivative(ts, ys, &mut dy)?;
+            Ok(dy)
+        },
+        t,
+        h,
+        y,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    struct Decay;
+    impl OdeSystem<Vector2<f64>> for Decay {
+        fn derivative(
+            &self,
+            _t: f64,
+            y: &Vector2<f64>,
+            dy: &mut Vector2<f64>,
+        ) -> Result<(), SimError> {
+            *dy = -*y;
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn system_and_closure_agree() {
+        let mut a = Vector2::new(1.0, 2.0);
+        let mut b = a;
+        rk4_step_system(&Decay, 0.0, 0.1, &mut a).unwrap();
+        rk4_step(|_, y: &Vector2<f64>| Ok(-*y), 0.0, 0.1, &mut b).unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn failed_stage_leaves_state_unchanged() {
+        let mut y = Vector2::new(1.0, 2.0);
+        let r = rk4_step(
+            |t, y: &Vector2<f64>| {
+                if t > 0.0 {
+                    Err(SimError::Diverged("stage".into()))
+                } else {
+                    Ok(*y)
+                }
+            },
+            0.0,
+            0.1,
+            &mut y,
+        );
+        assert!(r.is_err());
+        assert_eq!(y, Vector2::new(1.0, 2.0));
+    }
+}
