@@ -1,1 +1,331 @@
 //! The fixed-time extended state observer (paper eq. 12-13, MODEL §3).
+//!
+//! One observer per follower estimates the earth-frame velocity `x2 = J v`
+//! and the lumped disturbance `Dl` of the model `x1_dot = x2`,
+//! `x2_dot = F + G sat(tau) + Dl` (eq. 11) from the measured pose `x1 = eta`:
+//!
+//! ```text
+//! e          = x1 - x1_hat
+//! x1_hat_dot = x2_hat + c1 [T sig^a1(e) + (1-T) sig^b1(e)]
+//! x2_hat_dot = F(x1, x2_hat) + G sat(tau) + Dl_hat + c2 [T sig^a2(e) + (1-T) sig^b2(e)]
+//! Dl_hat_dot = c3 [T sig^a3(e) + (1-T) sig^b3(e)] + Dv sign(e)
+//! a2 = 2 a1 - 1, a3 = 3 a1 - 2, b2 = 2 b1 - 1, b3 = 3 b1 - 2,  T = [t > Tu]
+//! ```
+//!
+//! The printed text has `x2` in the first line; only `x2_hat` is available to
+//! an observer (MODEL §3). Negative exponents (the printed `a1 = 0.6` gives
+//! `a3 = -0.2`) are guarded: for `a < 0` the magnitude `|e|` is floored at
+//! `e_min`, and `sig^a(0) = 0`, so the right-hand side is always finite.
+//! The state is integrated by the caller together with the plant (it
+//! implements `Add` and `Mul<f64>`); [`EsoParams::rk4_step`] is a
+//! self-contained sub-step for callers that hold the inputs fixed.
+
+use crate::core::error::SimError;
+use crate::core::math::{Vector6, sign};
+use serde::{Deserialize, Serialize};
+use std::ops::{Add, Mul};
+
+/// Gains of the fixed-time ESO (paper eq. 12, MODEL §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EsoParams {
+    /// Gain on the pose-error injection into `x1_hat`, 1/s.
+    pub c1: f64,
+    /// Gain on the injection into `x2_hat`, 1/s².
+    pub c2: f64,
+    /// Gain on the injection into `Dl_hat`, 1/s³.
+    pub c3: f64,
+    /// Exponent `alpha1` used after the switching time, in (0, 1).
+    pub a1: f64,
+    /// Exponent `beta1` used before the switching time, > 1.
+    pub b1: f64,
+    /// Switching time `Tu`, s since the observer (re)started.
+    pub switch_time_s: f64,
+    /// Gain `Dv` of the discontinuous `sign(e)` term in `Dl_hat_dot`.
+    pub dv: f64,
+    /// Floor on `|e|` inside `sig^a(e)` when `a < 0` (guard, not in the paper).
+    pub e_min: f64,
+}
+
+impl Default for EsoParams {
+    /// The preset `paper`: the MODEL §3 deviation (a1 0.9, b1 1.1, c = 500, 10100, 50000).
+    fn default() -> Self {
+        Self {
+            c1: 500.0,
+            c2: 10100.0,
+            c3: 50000.0,
+            a1: 0.9,
+            b1: 1.1,
+            switch_time_s: 1.0,
+            dv: 1.0,
+            e_min: 1e-6,
+        }
+    }
+}
+
+/// Observer state `(x1_hat, x2_hat, Dl_hat)`, earth frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EsoState {
+    /// Pose estimate, m and rad.
+    pub x1_hat: Vector6,
+    /// Earth-frame velocity estimate `J v`, m/s and rad/s.
+    pub x2_hat: Vector6,
+    /// Lumped-disturbance estimate, m/s² and rad/s².
+    pub dl_hat: Vector6,
+}
+
+impl EsoState {
+    /// The MODEL §3 initial state: `x1_hat = x1`, `x2_hat = x2`, `Dl_hat = 0`.
+    pub fn new(x1: Vector6, x2: Vector6) -> Self {
+        Self {
+            x1_hat: x1,
+            x2_hat: x2,
+            dl_hat: Vector6::zeros(),
+        }
+    }
+
+    /// The all-zero state (a derivative's additive identity).
+    pub fn zeros() -> Self {
+        Self {
+            x1_hat: Vector6::zeros(),
+            x2_hat: Vector6::zeros(),
+            dl_hat: Vector6::zeros(),
+        }
+    }
+
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x1_hat.iter().all(|v| v.is_finite())
+            && self.x2_hat.iter().all(|v| v.is_finite())
+            && self.dl_hat.iter().all(|v| v.is_finite())
+    }
+}
+
+impl Add for EsoState {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            x1_hat: self.x1_hat + o.x1_hat,
+            x2_hat: self.x2_hat + o.x2_hat,
+            dl_hat: self.dl_hat + o.dl_hat,
+        }
+    }
+}
+
+impl Mul<f64> for EsoState {
+    type Output = Self;
+    fn mul(self, k: f64) -> Self {
+        Self {
+            x1_hat: self.x1_hat * k,
+            x2_hat: self.x2_hat * k,
+            dl_hat: self.dl_hat * k,
+        }
+    }
+}
+
+/// `sig^a(e)` with the negative-exponent guard: for `a < 0` the magnitude is
+/// `max(|e|, e_min)^a`, so the value is bounded by `e_min^a`; `sig^a(0) = 0`.
+#[inline]
+pub fn sig_guarded(e: f64, a: f64, e_min: f64) -> f64 {
+    if e == 0.0 {
+        0.0
+    } else if a < 0.0 {
+        e.abs().max(e_min).powf(a).copysign(e)
+    } else {
+        e.abs().powf(a).copysign(e)
+    }
+}
+
+impl EsoParams {
+    /// The gains as printed in the paper (sec. 4.1): c = (500, 50, 2000), a1 = 0.6, b1 = 1.4.
+    pub fn paper_literal() -> Self {
+        Self {
+            c1: 500.0,
+            c2: 50.0,
+            c3: 2000.0,
+            a1: 0.6,
+            b1: 1.4,
+            ..Self::default()
+        }
+    }
+
+    /// The derived exponents `(a2, a3, b2, b3)` of eq. 12.
+    pub fn exponents(&self) -> (f64, f64, f64, f64) {
+        (
+            2.0 * self.a1 - 1.0,
+            3.0 * self.a1 - 2.0,
+            2.0 * self.b1 - 1.0,
+            3.0 * self.b1 - 2.0,
+        )
+    }
+
+    /// Checks ranges (paper eq. 12-13) and that the coefficient matrix `P` is
+    /// Hurwitz: `s³ + c1 s² + c2 s + c3` needs `c1, c2, c3 > 0` and `c1 c2 > c3`
+    /// (Routh-Hurwitz). `field` prefixes the reported location.
+    pub fn validate(&self, field: &str) -> Result<(), SimError> {
+        let f = |name: &str| format!("{field}.{name}");
+        for (name, v) in [
+            ("c1", self.c1),
+            ("c2", self.c2),
+            ("c3", self.c3),
+            ("a1", self.a1),
+            ("b1", self.b1),
+            ("switch_time_s", self.switch_time_s),
+            ("dv", self.dv),
+            ("e_min", self.e_min),
+        ] {
+            if !v.is_finite() {
+                return Err(SimError::invalid(f(name), "must be finite"));
+            }
+        }
+        for (name, v) in [("c1", self.c1), ("c2", self.c2), ("c3", self.c3)] {
+            if v <= 0.0 {
+                return Err(SimError::invalid(f(name), "must be > 0"));
+            }
+        }
+        if self.c1 * self.c2 <= self.c3 {
+            return Err(SimError::invalid(
+                f("c3"),
+                format!(
+                    "observer matrix P is not Hurwitz: need c1*c2 > c3, got {} <= {}",
+                    self.c1 * self.c2,
+                    self.c3
+                ),
+            ));
+        }
+        if !(self.a1 > 0.0 && self.a1 < 1.0) {
+            return Err(SimError::invalid(f("a1"), "must be in (0, 1)"));
+        }
+        if self.b1 <= 1.0 {
+            return Err(SimError::invalid(f("b1"), "must be > 1"));
+        }
+        if self.switch_time_s < 0.0 {
+            return Err(SimError::invalid(f("switch_time_s"), "must be >= 0"));
+        }
+        if self.dv < 0.0 {
+            return Err(SimError::invalid(f("dv"), "must be >= 0"));
+        }
+        if self.e_min <= 0.0 {
+            return Err(SimError::invalid(f("e_min"), "must be > 0"));
+        }
+        Ok(())
+    }
+
+    /// Derivative of the observer state (eq. 12); `t_local` = time since the
+    /// observer (re)started (drives the switch `T`), `x1` = measured pose,
+    /// `f_hat` = nominal `F(x1, x2_hat)`, `g_tau` = nominal `G(x1) sat(tau)`.
+    pub fn derivative(
+        &self,
+        t_local: f64,
+        x1: &Vector6,
+        st: &EsoState,
+        f_hat: &Vector6,
+        g_tau: &Vector6,
+    ) -> EsoState {
+        let (a2, a3, b2, b3) = self.exponents();
+        // T(t) = 0 for t <= Tu (the b exponents > 1 act far from zero), 1 after.
+        let (e1, e2, e3) = if t_local > self.switch_time_s {
+            (self.a1, a2, a3)
+        } else {
+            (self.b1, b2, b3)
+        };
+        let mut d = EsoState::zeros();
+        for k in 0..6 {
+            let e = x1[k] - st.x1_hat[k];
+            d.x1_hat[k] = st.x2_hat[k] + self.c1 * sig_guarded(e, e1, self.e_min);
+            d.x2_hat[k] =
+                f_hat[k] + g_tau[k] + st.dl_hat[k] + self.c2 * sig_guarded(e, e2, self.e_min);
+            d.dl_hat[k] = self.c3 * sig_guarded(e, e3, self.e_min) + self.dv * sign(e);
+        }
+        d
+    }
+
+    /// One classical RK4 step of length `h` from `t_local`, with `x1`, `g_tau`
+    /// held and `f_of(x2_hat)` re-evaluated at every stage (F depends on
+    /// `x2_hat`). For callers that do not integrate the observer with the plant.
+    pub fn rk4_step(
+        &self,
+        t_local: f64,
+        h: f64,
+        x1: &Vector6,
+        st: &EsoState,
+        g_tau: &Vector6,
+        f_of: impl Fn(&Vector6) -> Vector6,
+    ) -> EsoState {
+        let k1 = self.derivative(t_local, x1, st, &f_of(&st.x2_hat), g_tau);
+        let s2 = *st + k1 * (0.5 * h);
+        let k2 = self.derivative(t_local + 0.5 * h, x1, &s2, &f_of(&s2.x2_hat), g_tau);
+        let s3 = *st + k2 * (0.5 * h);
+        let k3 = self.derivative(t_local + 0.5 * h, x1, &s3, &f_of(&s3.x2_hat), g_tau);
+        let s4 = *st + k3 * h;
+        let k4 = self.derivative(t_local + h, x1, &s4, &f_of(&s4.x2_hat), g_tau);
+        *st + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// MODEL §3: the printed a1 = 0.6 gives a3 = -0.2; the guard keeps it finite.
+    #[test]
+    fn literal_gains_are_finite_at_zero_and_tiny_error() {
+        let p = EsoParams::paper_literal();
+        let (_, a3, _, _) = p.exponents();
+        assert!((a3 + 0.2).abs() < 1e-12);
+        let x1 = Vector6::repeat(1.0);
+        for e in [0.0, 1e-300, -1e-300, 1e-12, 5e-7, 1.0] {
+            let st = EsoState::new(x1 - Vector6::repeat(e), Vector6::zeros());
+            let d = p.derivative(2.0, &x1, &st, &Vector6::zeros(), &Vector6::zeros());
+            assert!(d.is_finite(), "e = {e}");
+            assert!(d.dl_hat[0].abs() <= p.c3 * p.e_min.powf(a3) + p.dv + 1e-9);
+        }
+    }
+
+    /// Eq. 12 at e = 0: no injection, the model part only.
+    #[test]
+    fn zero_error_gives_model_derivative() {
+        let p = EsoParams::default();
+        let x1 = Vector6::new(1.0, 2.0, 3.0, 0.1, 0.2, 0.3);
+        let mut st = EsoState::new(x1, Vector6::repeat(0.5));
+        st.dl_hat = Vector6::repeat(0.25);
+        let f = Vector6::repeat(-1.0);
+        let g = Vector6::repeat(2.0);
+        let d = p.derivative(0.5, &x1, &st, &f, &g);
+        assert_eq!(d.x1_hat, st.x2_hat);
+        assert_eq!(d.x2_hat, f + g + st.dl_hat);
+        assert_eq!(d.dl_hat, Vector6::zeros());
+    }
+
+    /// Eq. 13: before Tu the b exponents act, after it the a exponents.
+    #[test]
+    fn switch_selects_exponents() {
+        let p = EsoParams::default();
+        let x1 = Vector6::repeat(4.0);
+        let st = EsoState::new(Vector6::zeros(), Vector6::zeros());
+        let z = Vector6::zeros();
+        let before = p.derivative(p.switch_time_s, &x1, &st, &z, &z);
+        let after = p.derivative(p.switch_time_s + 1e-9, &x1, &st, &z, &z);
+        assert!((before.x1_hat[0] - p.c1 * 4f64.powf(p.b1)).abs() < 1e-9);
+        assert!((after.x1_hat[0] - p.c1 * 4f64.powf(p.a1)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let p = EsoParams {
+            c3: 1e9,
+            ..EsoParams::default()
+        };
+        match p.validate("observer") {
+            Err(SimError::Invalid { field, .. }) => assert_eq!(field, "observer.c3"),
+            other => panic!("{other:?}"),
+        }
+        let p = EsoParams {
+            a1: 1.2,
+            ..EsoParams::default()
+        };
+        assert!(matches!(p.validate("o"), Err(SimError::Invalid { field, .. }) if field == "o.a1"));
+        assert!(EsoParams::default().validate("o").is_ok());
+        assert!(EsoParams::paper_literal().validate("o").is_ok());
+    }
+}
