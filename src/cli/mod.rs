@@ -1,6 +1,7 @@
 //! The headless command line: one function per subcommand, called by `main`.
 
 pub mod graph;
+pub mod plots;
 
 /// Exit status for bad input (the message goes to stderr on one line).
 pub const EXIT_BAD_INPUT: i32 = 2;
