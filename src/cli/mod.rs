@@ -2,6 +2,7 @@
 
 pub mod figures;
 pub mod graph;
+pub mod plots;
 pub mod run;
 
 /// Exit status for bad input (the message goes to stderr on one line).
