@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::core::control::{ControlDiagnostics, Controller, FollowerSignals};
+use crate::core::control::{ControlDiagnostics, Controller, ControllerConfig, FollowerSignals};
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, SlotAssignment, Tree};
 use crate::core::integrate::rk4_step;
@@ -511,7 +511,7 @@ impl Simulation {
             pending.insert((step_for_time(e.at, ts), next_seq), (e.event.clone(), false));
             next_seq += 1;
         }
-        let band = scenario.controller.settle_band();
+        let band = settle_band(&scenario.controller);
         let mut sim = Simulation {
             ts,
             h,
@@ -1207,6 +1207,15 @@ impl Simulation {
             followers,
             reconfigurations: self.reconfigurations.clone(),
         }
+    }
+}
+
+/// The ρ∞ band that settling is measured against (0.1 m / 0.1 rad for open loop).
+fn settle_band(c: &ControllerConfig) -> Vector6 {
+    match c {
+        ControllerConfig::Ppfntsmc(p) => Vector6::from(p.performance.rho_inf),
+        ControllerConfig::Ftitsmc(p) => Vector6::from(p.performance.rho_inf),
+        ControllerConfig::OpenLoop { .. } => Vector6::repeat(0.1),
     }
 }
 
