@@ -206,8 +206,23 @@ pub enum TreeSpec {
     /// Each follower's parent id (0 = leader).
     Explicit {
         /// follower id → parent id.
+        #[serde(deserialize_with = "id_keyed_map")]
         parents: BTreeMap<u32, u32>,
     },
+}
+
+/// JSON object keys are strings; an internally tagged enum buffers them, so parse the ids here.
+fn id_keyed_map<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<u32, u32>, D::Error> {
+    use serde::de::Error;
+    let raw = BTreeMap::<String, u32>::deserialize(d)?;
+    raw.into_iter()
+        .map(|(k, v)| {
+            k.trim()
+                .parse::<u32>()
+                .map(|k| (k, v))
+                .map_err(|_| D::Error::custom(format!("tree.parents: key {k:?} is not a vehicle id")))
+        })
+        .collect()
 }
 
 impl Default for TreeSpec {
