@@ -9,7 +9,10 @@ fn bin() -> Command {
 }
 
 fn repo(path: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path).display().to_string()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(path)
+        .display()
+        .to_string()
 }
 
 fn run_to(scenario: &str, out: &Path, extra: &[&str]) -> std::process::Output {
@@ -36,8 +39,25 @@ fn open_loop_scenario_writes_the_telemetry_columns_of_issue_3() {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     for col in [
-        "t", "vehicle", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r", "tau_act_1", "tau_act_6",
-        "vc_n", "vc_e", "vc_d",
+        "t",
+        "vehicle",
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "u",
+        "v",
+        "w",
+        "p",
+        "q",
+        "r",
+        "tau_act_1",
+        "tau_act_6",
+        "vc_n",
+        "vc_e",
+        "vc_d",
     ] {
         assert!(header.contains(&col), "missing column {col}");
     }
@@ -49,7 +69,11 @@ fn open_loop_scenario_writes_the_telemetry_columns_of_issue_3() {
     }
     // Vehicle 1 pushes 20 N forward from rest: it moves forward (x grows).
     let x_col = header.iter().position(|c| *c == "x").unwrap();
-    let last_v1 = rows.iter().rev().find(|r| r.split(',').nth(1) == Some("1")).unwrap();
+    let last_v1 = rows
+        .iter()
+        .rev()
+        .find(|r| r.split(',').nth(1) == Some("1"))
+        .unwrap();
     let x: f64 = last_v1.split(',').nth(x_col).unwrap().parse().unwrap();
     assert!(x > 5.0, "x = {x}");
 }
@@ -61,7 +85,10 @@ fn two_runs_are_bit_identical() {
     run_to(&repo("api/scenarios/open-loop.json"), a.path(), &[]);
     run_to(&repo("api/scenarios/open-loop.json"), b.path(), &[]);
     let read = |d: &Path| std::fs::read(d.join("telemetry.csv")).unwrap();
-    assert!(read(a.path()) == read(b.path()), "telemetry differs between identical runs");
+    assert!(
+        read(a.path()) == read(b.path()),
+        "telemetry differs between identical runs"
+    );
 }
 
 #[test]
@@ -75,8 +102,18 @@ fn summary_json_has_the_documented_names() {
     let o = run_to(file.to_str().unwrap(), &out, &["--seed", "4"]);
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(table.contains("controller ppfntsmc"), "{table}");
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for key in ["scenario", "controller", "seed", "duration_s", "samples", "wall_time_s", "followers", "reconfigurations"] {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "controller",
+        "seed",
+        "duration_s",
+        "samples",
+        "wall_time_s",
+        "followers",
+        "reconfigurations",
+    ] {
         assert!(v.get(key).is_some(), "summary.json lacks {key}");
     }
     assert_eq!(v["seed"], 4);
@@ -97,7 +134,13 @@ fn summary_json_has_the_documented_names() {
     ] {
         assert!(f.get(key).is_some(), "follower summary lacks {key}");
     }
-    assert_eq!(f["observer_rms_error"]["velocity"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        f["observer_rms_error"]["velocity"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
+    );
     let r = &v["reconfigurations"][0];
     for key in ["t", "cause", "parent", "tree_cost"] {
         assert!(r.get(key).is_some(), "reconfiguration lacks {key}");
@@ -105,7 +148,13 @@ fn summary_json_has_the_documented_names() {
     assert!(out.join("events.json").exists());
     let svgs = std::fs::read_dir(&out)
         .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "svg"))
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "svg")
+        })
         .count();
     assert!(svgs >= 8, "only {svgs} figures");
 }
@@ -116,24 +165,37 @@ fn scenario_command_prints_the_committed_paper_json() {
     assert!(o.status.success());
     let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let committed: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(repo("api/scenarios/paper.json")).unwrap()).unwrap();
-    assert_eq!(printed, committed, "api/scenarios/paper.json is stale: regenerate with `auvswarm scenario paper`");
+        serde_json::from_str(&std::fs::read_to_string(repo("api/scenarios/paper.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        printed, committed,
+        "api/scenarios/paper.json is stale: regenerate with `auvswarm scenario paper`"
+    );
 }
 
 #[test]
 fn bad_scenarios_fail_with_a_message_naming_the_field() {
     let dir = tempfile::tempdir().unwrap();
-    let mut s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(repo("api/scenarios/open-loop.json")).unwrap()).unwrap();
+    let mut s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(repo("api/scenarios/open-loop.json")).unwrap(),
+    )
+    .unwrap();
     s["followers"][1]["initial"]["eta"][4] = serde_json::json!(1.5707963267948966);
     let file = dir.path().join("bad.json");
     std::fs::write(&file, s.to_string()).unwrap();
-    let o = bin().args(["run", file.to_str().unwrap(), "-q", "--out"]).arg(dir.path()).output().unwrap();
+    let o = bin()
+        .args(["run", file.to_str().unwrap(), "-q", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("followers[1].initial.eta[4]"), "{err}");
 
-    let o = bin().args(["run", "no-such-preset", "-q"]).output().unwrap();
+    let o = bin()
+        .args(["run", "no-such-preset", "-q"])
+        .output()
+        .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("neither a preset"));
 }

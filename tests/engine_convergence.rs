@@ -48,11 +48,19 @@ fn halving_the_step_keeps_the_metrics() {
             norm(&fa.observer_rms_error.disturbance),
             norm(&fb.observer_rms_error.disturbance),
         );
-        assert!((ea - eb).abs() <= 0.05 * ea, "follower {}: observer RMS {ea} vs {eb}", fa.id);
+        assert!(
+            (ea - eb).abs() <= 0.05 * ea,
+            "follower {}: observer RMS {ea} vs {eb}",
+            fa.id
+        );
         let (ta, tb) = (
             fa.triggers.iter().sum::<u64>() as f64,
             fb.triggers.iter().sum::<u64>() as f64,
         );
-        assert!((ta - tb).abs() <= 0.1 * ta, "follower {}: triggers {ta} vs {tb}", fa.id);
+        assert!(
+            (ta - tb).abs() <= 0.1 * ta,
+            "follower {}: triggers {ta} vs {tb}",
+            fa.id
+        );
     }
 }

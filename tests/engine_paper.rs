@@ -43,7 +43,12 @@ fn rho_inf() -> f64 {
 #[test]
 fn paper_run_finishes() {
     let r = paper();
-    assert_eq!(r.summary.status, SimStatus::Finished, "{:?}", r.summary.status);
+    assert_eq!(
+        r.summary.status,
+        SimStatus::Finished,
+        "{:?}",
+        r.summary.status
+    );
     assert_eq!(r.summary.samples, 10_000);
 }
 
@@ -52,16 +57,31 @@ fn reconfigurations_match_the_paper() {
     // MODEL §6: at 20 s 0→2, 2→3, 3→5, 5→4 (cost 19); at 70 s 2→①, 3→②, 4→③, 5→④
     // (cost 13) and the star at ② (cost 14).
     let rs = &paper().summary.reconfigurations;
-    let loss = rs.iter().find(|r| r.cause == "comm_loss").expect("comm loss reconfiguration");
+    let loss = rs
+        .iter()
+        .find(|r| r.cause == "comm_loss")
+        .expect("comm loss reconfiguration");
     assert!((loss.t - 20.0).abs() < 1e-9);
     assert_eq!(loss.vehicle, Some(1));
-    assert_eq!(loss.parent, BTreeMap::from([(2, 0), (3, 2), (5, 3), (4, 5)]));
+    assert_eq!(
+        loss.parent,
+        BTreeMap::from([(2, 0), (3, 2), (5, 3), (4, 5)])
+    );
     assert!((loss.tree_cost - 19.0).abs() < 1e-9, "{}", loss.tree_cost);
-    let change = rs.iter().find(|r| r.cause == "formation_change").expect("formation change");
+    let change = rs
+        .iter()
+        .find(|r| r.cause == "formation_change")
+        .expect("formation change");
     assert!((change.t - 70.0).abs() < 1e-9);
-    assert_eq!(change.assignment, Some(BTreeMap::from([(2, 0), (3, 1), (4, 2), (5, 3)])));
+    assert_eq!(
+        change.assignment,
+        Some(BTreeMap::from([(2, 0), (3, 1), (4, 2), (5, 3)]))
+    );
     assert!((change.assignment_cost.unwrap() - 13.0).abs() < 1e-9);
-    assert_eq!(change.parent, BTreeMap::from([(3, 0), (2, 3), (4, 3), (5, 3)]));
+    assert_eq!(
+        change.parent,
+        BTreeMap::from([(3, 0), (2, 3), (4, 3), (5, 3)])
+    );
     assert!((change.tree_cost - 14.0).abs() < 1e-9);
 }
 
@@ -112,7 +132,11 @@ fn errors_settle_inside_rho_inf_within_each_performance_time() {
 fn final_errors_are_inside_rho_inf() {
     for f in &paper().summary.followers {
         if f.active_until_s.is_some() {
-            assert!(f.max_abs_error_last_10s.is_none(), "lost follower {} has no final window", f.id);
+            assert!(
+                f.max_abs_error_last_10s.is_none(),
+                "lost follower {} has no final window",
+                f.id
+            );
             continue;
         }
         let m = f.max_abs_error_last_10s.expect("active at the end");
@@ -126,10 +150,20 @@ fn final_errors_are_inside_rho_inf() {
 fn observer_tracks_the_lumped_disturbance() {
     // Paper Fig. 11; MODEL §9 saw an RMS error of 15-20 % of the disturbance RMS.
     for f in &paper().summary.followers {
-        let err: f64 = f.observer_rms_error.disturbance.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let err: f64 = f
+            .observer_rms_error
+            .disturbance
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
         let scale: f64 = f.disturbance_rms.iter().map(|x| x * x).sum::<f64>().sqrt();
         assert!(scale > 0.0);
-        assert!(err < 0.5 * scale, "follower {}: error RMS {err} vs disturbance RMS {scale}", f.id);
+        assert!(
+            err < 0.5 * scale,
+            "follower {}: error RMS {err} vs disturbance RMS {scale}",
+            f.id
+        );
     }
 }
 
@@ -137,12 +171,21 @@ fn observer_tracks_the_lumped_disturbance() {
 fn saturation_while_converging_not_in_steady_state() {
     // Paper Fig. 14: saturation during convergence only.
     let r = paper();
-    let any = r.summary.followers.iter().any(|f| f.saturated_fraction.iter().any(|x| *x > 0.0));
+    let any = r
+        .summary
+        .followers
+        .iter()
+        .any(|f| f.saturated_fraction.iter().any(|x| *x > 0.0));
     assert!(any, "the paper scenario saturates while converging");
     let tau_max = scenario::paper().tau_max;
     for row in r.telemetry.iter().filter(|row| row.active && row.t >= 90.0) {
         for k in 0..6 {
-            assert!(row.tau_cmd[k].abs() < tau_max[k], "saturated at t = {} ({})", row.t, row.vehicle);
+            assert!(
+                row.tau_cmd[k].abs() < tau_max[k],
+                "saturated at t = {} ({})",
+                row.t,
+                row.vehicle
+            );
         }
     }
 }
@@ -152,8 +195,16 @@ fn event_triggering_saves_updates() {
     // Issue 4: trigger ratio <= 0.6 on every channel (paper Table 5: 0.23-0.54).
     for f in &paper().summary.followers {
         for (k, ratio) in f.trigger_ratio.iter().enumerate() {
-            assert!(*ratio <= 0.6, "follower {} channel {k}: ratio {ratio}", f.id);
-            assert!(f.triggers[k] > 0, "follower {} channel {k} never triggered", f.id);
+            assert!(
+                *ratio <= 0.6,
+                "follower {} channel {k}: ratio {ratio}",
+                f.id
+            );
+            assert!(
+                f.triggers[k] > 0,
+                "follower {} channel {k} never triggered",
+                f.id
+            );
         }
         let (lo, hi) = (f.min_inter_event_s.unwrap(), f.max_inter_event_s.unwrap());
         assert!(lo >= 0.01 - 1e-12 && hi >= lo, "{lo} {hi}");
@@ -181,7 +232,12 @@ fn proposed_controller_settles_faster_than_ftitsmc() {
             .flat_map(|f| f.phases.iter().map(|p| p.overshoot_percent))
             .fold(0.0, f64::max)
     };
-    assert!(worst(b) > worst(a), "FTITSMC overshoot {} vs {}", worst(b), worst(a));
+    assert!(
+        worst(b) > worst(a),
+        "FTITSMC overshoot {} vs {}",
+        worst(b),
+        worst(a)
+    );
 }
 
 #[test]

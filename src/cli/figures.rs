@@ -29,7 +29,9 @@ pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
             active: Vec::new(),
         });
         let eta = Vector6::from(r.eta);
-        let x2 = jacobian(&eta).map(|j| j * Vector6::from(r.v)).unwrap_or_else(|_| Vector6::repeat(f64::NAN));
+        let x2 = jacobian(&eta)
+            .map(|j| j * Vector6::from(r.v))
+            .unwrap_or_else(|_| Vector6::repeat(f64::NAN));
         s.t.push(r.t);
         s.eta.push(r.eta);
         s.x2_true.push([x2[0], x2[1], x2[2], x2[3], x2[4], x2[5]]);
@@ -79,7 +81,12 @@ pub fn write_run_figures(dir: &Path, sim: &Simulation) -> anyhow::Result<Vec<Pat
             (*t, [p[0], p[1], p[2], p[3], p[4], p[5]])
         })
         .collect();
-    let title = format!("{} — {}, seed {}", sim.scenario().name, sim.summary().controller, sim.scenario().seed);
+    let title = format!(
+        "{} — {}, seed {}",
+        sim.scenario().name,
+        sim.summary().controller,
+        sim.scenario().seed
+    );
     let events = event_markers(sim);
     let input = PlotInput {
         title: &title,
@@ -87,7 +94,10 @@ pub fn write_run_figures(dir: &Path, sim: &Simulation) -> anyhow::Result<Vec<Pat
         followers: &followers,
         tau_max: sim.scenario().tau_max,
         focus: focus(sim),
-        trigger_window: (20.0_f64.min(sim.scenario().duration_s * 0.2), 30.0_f64.min(sim.scenario().duration_s * 0.3)),
+        trigger_window: (
+            20.0_f64.min(sim.scenario().duration_s * 0.2),
+            30.0_f64.min(sim.scenario().duration_s * 0.3),
+        ),
         events: &events,
     };
     plots::write_figures(dir, &input)

@@ -41,19 +41,27 @@ pub fn load_scenario(name_or_path: &str) -> anyhow::Result<Scenario> {
             scenario::PRESETS.join(", ")
         );
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let s: Scenario = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let s: Scenario =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(s)
 }
 
 /// The controller defaults selected by `--controller NAME`.
 pub fn controller_by_name(name: &str) -> anyhow::Result<ControllerConfig> {
     let json = format!(r#"{{"kind": "{name}"}}"#);
-    serde_json::from_str(&json).map_err(|_| anyhow::anyhow!("--controller: unknown controller {name:?} (ppfntsmc, ftitsmc)"))
+    serde_json::from_str(&json).map_err(|_| {
+        anyhow::anyhow!("--controller: unknown controller {name:?} (ppfntsmc, ftitsmc)")
+    })
 }
 
 /// Runs a scenario to the end with an optional progress bar; returns the simulation and the wall time of the stepping alone.
-pub fn simulate(scenario: Scenario, seed: Option<u64>, quiet: bool) -> anyhow::Result<(Simulation, f64)> {
+pub fn simulate(
+    scenario: Scenario,
+    seed: Option<u64>,
+    quiet: bool,
+) -> anyhow::Result<(Simulation, f64)> {
     let mut sim = Simulation::new(scenario, seed).map_err(|e| anyhow::anyhow!("scenario: {e}"))?;
     let total = sim.total_steps();
     let bar = if quiet {
@@ -61,8 +69,10 @@ pub fn simulate(scenario: Scenario, seed: Option<u64>, quiet: bool) -> anyhow::R
     } else {
         let b = indicatif::ProgressBar::new(total);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} samples ({per_sec}) {msg}")
-                .expect("static template"),
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} samples ({per_sec}) {msg}",
+            )
+            .expect("static template"),
         );
         b
     };
@@ -94,10 +104,14 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
     if let Some(name) = &opts.controller {
         scenario.controller = controller_by_name(name)?;
     }
-    for w in scenario.validate().map_err(|e| anyhow::anyhow!("scenario: {e}"))? {
+    for w in scenario
+        .validate()
+        .map_err(|e| anyhow::anyhow!("scenario: {e}"))?
+    {
         eprintln!("warning: {}: {}", w.field, w.message);
     }
-    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("creating {}", opts.out.display()))?;
     let (sim, wall) = simulate(scenario.clone(), opts.seed, opts.quiet)?;
     let mut summary = sim.summary();
     summary.wall_time_s = Some(wall);
@@ -116,7 +130,10 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
         let dir = opts.out.join(other);
         std::fs::create_dir_all(&dir)?;
         write_outputs(&dir, &alt_sim, &alt_summary)?;
-        println!("\ncomparison controller ({other}), outputs in {}:", dir.display());
+        println!(
+            "\ncomparison controller ({other}), outputs in {}:",
+            dir.display()
+        );
         print!("{}", summary_table(&alt_summary, alt_sim.sample_time()));
         crate::cli::figures::write_comparison(&opts.out, &sim, &alt_sim)?;
     }
@@ -131,9 +148,18 @@ pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow:
     let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
     write_telemetry_csv(&mut csv, sim.telemetry().iter())?;
     csv.flush()?;
-    std::fs::write(dir.join("events.json"), serde_json::to_string_pretty(sim.event_log())?)?;
-    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(summary)?)?;
-    std::fs::write(dir.join("scenario.json"), serde_json::to_string_pretty(sim.scenario())?)?;
+    std::fs::write(
+        dir.join("events.json"),
+        serde_json::to_string_pretty(sim.event_log())?,
+    )?;
+    std::fs::write(
+        dir.join("summary.json"),
+        serde_json::to_string_pretty(summary)?,
+    )?;
+    std::fs::write(
+        dir.join("scenario.json"),
+        serde_json::to_string_pretty(sim.scenario())?,
+    )?;
     crate::cli::figures::write_run_figures(dir, sim)?;
     Ok(())
 }
@@ -142,7 +168,8 @@ pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow:
 pub fn telemetry_header() -> String {
     let mut h = String::from("t,vehicle,x,y,z,phi,theta,psi,u,v,w,p,q,r");
     for group in [
-        "x2_hat", "dl_true", "dl_hat", "z1", "rho", "lower", "upper", "s", "u_cmd", "tau_cmd", "tau_act",
+        "x2_hat", "dl_true", "dl_hat", "z1", "rho", "lower", "upper", "s", "u_cmd", "tau_cmd",
+        "tau_act",
     ] {
         for k in 1..=6 {
             let _ = write!(h, ",{group}_{k}");
@@ -175,8 +202,8 @@ pub fn write_telemetry_csv<'a>(
         line.clear();
         let _ = write!(line, "{},{}", r.t, r.vehicle);
         for group in [
-            &r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat, &r.z1, &r.rho, &r.lower, &r.upper, &r.s, &r.u,
-            &r.tau_cmd, &r.tau_act,
+            &r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat, &r.z1, &r.rho, &r.lower, &r.upper,
+            &r.s, &r.u, &r.tau_cmd, &r.tau_act,
         ] {
             for x in group {
                 num(&mut line, *x);
@@ -201,7 +228,10 @@ pub fn write_telemetry_csv<'a>(
 }
 
 fn fmt6(v: &[f64; 6], prec: usize) -> String {
-    v.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(" ")
+    v.iter()
+        .map(|x| format!("{x:.prec$}"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// A readable summary table for the terminal.
@@ -223,10 +253,21 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
     let _ = writeln!(
         out,
         "{:>3} {:>8} {:>6} {:>9} {:>9} {:>7}  {:<41} {:<29}",
-        "id", "lost_at", "viol", "settle_s", "overshoot", "sat%", "max|z1| last window", "trigger ratio"
+        "id",
+        "lost_at",
+        "viol",
+        "settle_s",
+        "overshoot",
+        "sat%",
+        "max|z1| last window",
+        "trigger ratio"
     );
     for f in &s.followers {
-        let overshoot = f.phases.iter().map(|p| p.overshoot_percent).fold(0.0, f64::max);
+        let overshoot = f
+            .phases
+            .iter()
+            .map(|p| p.overshoot_percent)
+            .fold(0.0, f64::max);
         let sat = f.saturated_fraction.iter().cloned().fold(0.0, f64::max) * 100.0;
         let _ = writeln!(
             out,
@@ -243,9 +284,19 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
     }
     for r in &s.reconfigurations {
         let parents: Vec<String> = r.parent.iter().map(|(c, p)| format!("{p}→{c}")).collect();
-        let _ = write!(out, "t = {:>6.2} s {:<16} tree [{}] cost {:.3}", r.t, r.cause, parents.join(", "), r.tree_cost);
+        let _ = write!(
+            out,
+            "t = {:>6.2} s {:<16} tree [{}] cost {:.3}",
+            r.t,
+            r.cause,
+            parents.join(", "),
+            r.tree_cost
+        );
         if let (Some(a), Some(c)) = (&r.assignment, r.assignment_cost) {
-            let slots: Vec<String> = a.iter().map(|(v, s)| format!("{v}→slot {}", s + 1)).collect();
+            let slots: Vec<String> = a
+                .iter()
+                .map(|(v, s)| format!("{v}→slot {}", s + 1))
+                .collect();
             let _ = write!(out, "; assignment [{}] cost {c:.3}", slots.join(", "));
         }
         out.push('\n');
@@ -264,11 +315,17 @@ pub fn scenario_command(name: Option<&str>) -> i32 {
         }
         Some(n) => match scenario::preset(n) {
             Some(s) => {
-                println!("{}", serde_json::to_string_pretty(&s).expect("scenarios serialise"));
+                println!(
+                    "{}",
+                    serde_json::to_string_pretty(&s).expect("scenarios serialise")
+                );
                 0
             }
             None => {
-                eprintln!("scenario: unknown preset {n:?} (known: {})", scenario::PRESETS.join(", "));
+                eprintln!(
+                    "scenario: unknown preset {n:?} (known: {})",
+                    scenario::PRESETS.join(", ")
+                );
                 super::EXIT_BAD_INPUT
             }
         },

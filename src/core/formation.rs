@@ -82,7 +82,10 @@ pub fn prim_tree(leader: [f64; 3], members: &[(u32, [f64; 3])]) -> Result<Tree, 
 
 /// The cost of a given tree under the positions `pos(id)` (leader included).
 pub fn tree_cost(parent: &BTreeMap<u32, u32>, pos: impl Fn(u32) -> [f64; 3]) -> f64 {
-    parent.iter().map(|(c, p)| distance(&pos(*c), &pos(*p))).sum()
+    parent
+        .iter()
+        .map(|(c, p)| distance(&pos(*c), &pos(*p)))
+        .sum()
 }
 
 /// Result of a slot reassignment.
@@ -99,7 +102,10 @@ pub struct SlotAssignment {
 /// Hungarian (Algorithm 2): assigns `members` (id, position relative to the leader)
 /// to `slots` minimising the summed distance; rectangular problems leave followers
 /// or slots free.
-pub fn assign_slots(members: &[(u32, [f64; 3])], slots: &[[f64; 3]]) -> Result<SlotAssignment, SimError> {
+pub fn assign_slots(
+    members: &[(u32, [f64; 3])],
+    slots: &[[f64; 3]],
+) -> Result<SlotAssignment, SimError> {
     if members.is_empty() {
         return Ok(SlotAssignment {
             slot_of: BTreeMap::new(),
@@ -154,7 +160,12 @@ mod tests {
     #[test]
     fn paper_formation_change() {
         // MODEL §6: AUV-2→①, AUV-3→②, AUV-4→③, AUV-5→④, cost 13; star tree at ②, cost 14.
-        let slots = [[-3.0, 4.0, 0.0], [0.0, 4.0, 0.0], [3.0, 4.0, 0.0], [0.0, 8.0, 0.0]];
+        let slots = [
+            [-3.0, 4.0, 0.0],
+            [0.0, 4.0, 0.0],
+            [3.0, 4.0, 0.0],
+            [0.0, 8.0, 0.0],
+        ];
         let a = assign_slots(&paper_hexagon(), &slots).unwrap();
         assert_eq!(a.slot_of, BTreeMap::from([(2, 0), (3, 1), (4, 2), (5, 3)]));
         assert!((a.cost - 13.0).abs() < 1e-9);

@@ -11,10 +11,10 @@ use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
 use crate::core::math::Vector6;
 use crate::core::observer::EsoParams;
+use crate::core::vehicle::ExternalForce;
 use crate::core::vehicle::actuator::ActuatorFault;
 use crate::core::vehicle::current::CurrentParams;
 use crate::core::vehicle::params::VehicleParams;
-use crate::core::vehicle::ExternalForce;
 
 /// Names of the built-in presets, in the order `auvswarm scenario` lists them.
 pub const PRESETS: &[&str] = &["paper", "paper-literal"];
@@ -198,10 +198,11 @@ impl LeaderReference {
 }
 
 /// The initial communication tree.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum TreeSpec {
     /// Prim over the initial geometry (with the scenario's metric).
+    #[default]
     Prim,
     /// Each follower's parent id (0 = leader).
     Explicit {
@@ -217,18 +218,11 @@ fn id_keyed_map<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<u32, 
     let raw = BTreeMap::<String, u32>::deserialize(d)?;
     raw.into_iter()
         .map(|(k, v)| {
-            k.trim()
-                .parse::<u32>()
-                .map(|k| (k, v))
-                .map_err(|_| D::Error::custom(format!("tree.parents: key {k:?} is not a vehicle id")))
+            k.trim().parse::<u32>().map(|k| (k, v)).map_err(|_| {
+                D::Error::custom(format!("tree.parents: key {k:?} is not a vehicle id"))
+            })
         })
         .collect()
-}
-
-impl Default for TreeSpec {
-    fn default() -> Self {
-        TreeSpec::Prim
-    }
 }
 
 /// Distances used by Prim and Hungarian at a reconfiguration (MODEL §6).
@@ -401,13 +395,13 @@ impl Event {
 
     /// Checks the event against the scenario's followers; `field` names it in errors.
     pub fn validate(&self, field: &str, follower_ids: &BTreeSet<u32>) -> Result<(), SimError> {
-        if let Some(v) = self.vehicle() {
-            if !follower_ids.contains(&v) {
-                return Err(SimError::invalid(
-                    format!("{field}.vehicle"),
-                    format!("no follower has id {v}"),
-                ));
-            }
+        if let Some(v) = self.vehicle()
+            && !follower_ids.contains(&v)
+        {
+            return Err(SimError::invalid(
+                format!("{field}.vehicle"),
+                format!("no follower has id {v}"),
+            ));
         }
         match self {
             Event::ActuatorFault {
@@ -471,7 +465,10 @@ fn check_positive(field: &str, x: f64) -> Result<(), SimError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(SimError::invalid(field, format!("must be positive, got {x}")))
+        Err(SimError::invalid(
+            field,
+            format!("must be positive, got {x}"),
+        ))
     }
 }
 
@@ -508,7 +505,10 @@ impl Scenario {
         if samples < 1.0 {
             return Err(SimError::invalid("duration_s", "shorter than one sample"));
         }
-        if !(self.nominal_scale.is_finite() && self.nominal_scale > 0.0 && self.nominal_scale <= 10.0) {
+        if !(self.nominal_scale.is_finite()
+            && self.nominal_scale > 0.0
+            && self.nominal_scale <= 10.0)
+        {
             return Err(SimError::invalid("nominal_scale", "must be in (0, 10]"));
         }
         self.vehicle.validate("vehicle")?;
@@ -531,22 +531,34 @@ impl Scenario {
             }
         }
         if self.followers.is_empty() {
-            return Err(SimError::invalid("followers", "at least one follower is needed"));
+            return Err(SimError::invalid(
+                "followers",
+                "at least one follower is needed",
+            ));
         }
         if self.followers.len() > MAX_FOLLOWERS {
             return Err(SimError::invalid(
                 "followers",
-                format!("{} followers exceed the limit of {MAX_FOLLOWERS}", self.followers.len()),
+                format!(
+                    "{} followers exceed the limit of {MAX_FOLLOWERS}",
+                    self.followers.len()
+                ),
             ));
         }
         let mut ids = BTreeSet::new();
         for (i, f) in self.followers.iter().enumerate() {
             let field = format!("followers[{i}]");
             if f.id == 0 {
-                return Err(SimError::invalid(format!("{field}.id"), "0 is the leader's id"));
+                return Err(SimError::invalid(
+                    format!("{field}.id"),
+                    "0 is the leader's id",
+                ));
             }
             if !ids.insert(f.id) {
-                return Err(SimError::invalid(format!("{field}.id"), format!("id {} is used twice", f.id)));
+                return Err(SimError::invalid(
+                    format!("{field}.id"),
+                    format!("id {} is used twice", f.id),
+                ));
             }
             for (c, x) in f.slot.iter().enumerate() {
                 check_finite(&format!("{field}.slot[{c}]"), *x)?;
@@ -579,14 +591,20 @@ impl Scenario {
         if self.telemetry.every == 0 {
             return Err(SimError::invalid("telemetry.every", "must be at least 1"));
         }
-        check_finite("telemetry.observer_settle_s", self.telemetry.observer_settle_s)?;
+        check_finite(
+            "telemetry.observer_settle_s",
+            self.telemetry.observer_settle_s,
+        )?;
         check_finite("telemetry.final_window_s", self.telemetry.final_window_s)?;
         self.controller.validate("controller")?;
         self.observer.validate("observer")?;
         for (i, e) in self.events.iter().enumerate() {
             let field = format!("events[{i}]");
             if !(e.at.is_finite() && e.at >= 0.0) {
-                return Err(SimError::invalid(format!("{field}.at"), "must be a time >= 0 s"));
+                return Err(SimError::invalid(
+                    format!("{field}.at"),
+                    "must be a time >= 0 s",
+                ));
             }
             e.event.validate(&field, &ids)?;
         }
@@ -610,7 +628,10 @@ impl Scenario {
     }
 }
 
-fn validate_explicit_tree(parents: &BTreeMap<u32, u32>, ids: &BTreeSet<u32>) -> Result<(), SimError> {
+fn validate_explicit_tree(
+    parents: &BTreeMap<u32, u32>,
+    ids: &BTreeSet<u32>,
+) -> Result<(), SimError> {
     for (child, parent) in parents {
         if !ids.contains(child) {
             return Err(SimError::invalid(
@@ -625,12 +646,18 @@ fn validate_explicit_tree(parents: &BTreeMap<u32, u32>, ids: &BTreeSet<u32>) -> 
             ));
         }
         if parent == child {
-            return Err(SimError::invalid(format!("tree.parents.{child}"), "a vehicle cannot be its own parent"));
+            return Err(SimError::invalid(
+                format!("tree.parents.{child}"),
+                "a vehicle cannot be its own parent",
+            ));
         }
     }
     for id in ids {
         if !parents.contains_key(id) {
-            return Err(SimError::invalid("tree.parents", format!("follower {id} has no parent")));
+            return Err(SimError::invalid(
+                "tree.parents",
+                format!("follower {id} has no parent"),
+            ));
         }
         // Walk up: a tree reaches the leader in at most |ids| steps.
         let mut cur = *id;
@@ -669,7 +696,13 @@ pub fn paper() -> Scenario {
     let vs = [0.1, 0.3, 0.3, 0.1, 0.1];
     let ws = [0.1, 0.0, 0.2, 0.2, 0.2];
     let pqr = [0.1, 0.1, 0.0, 0.1, 0.1];
-    let slots = [[3.0, 4.0, 0.0], [-3.0, 4.0, 0.0], [-3.0, 8.0, 0.0], [3.0, 8.0, 0.0], [0.0, 12.0, 0.0]];
+    let slots = [
+        [3.0, 4.0, 0.0],
+        [-3.0, 4.0, 0.0],
+        [-3.0, 8.0, 0.0],
+        [3.0, 8.0, 0.0],
+        [0.0, 12.0, 0.0],
+    ];
     // rho0_4 = 16 instead of 12 (MODEL §4 deviation: 12 is violated at 0.44 s).
     let rho0 = [10.0, 10.0, 14.0, 16.0, 14.0];
     let tp = [8.0, 8.0, 10.0, 10.0, 11.0];
@@ -736,7 +769,12 @@ pub fn paper() -> Scenario {
             ScheduledEvent {
                 at: 70.0,
                 event: Event::FormationChange {
-                    slots: vec![[-3.0, 4.0, 0.0], [0.0, 4.0, 0.0], [3.0, 4.0, 0.0], [0.0, 8.0, 0.0]],
+                    slots: vec![
+                        [-3.0, 4.0, 0.0],
+                        [0.0, 4.0, 0.0],
+                        [3.0, 4.0, 0.0],
+                        [0.0, 8.0, 0.0],
+                    ],
                 },
             },
         ],
@@ -756,7 +794,11 @@ pub fn swarm(n: usize) -> Scenario {
     let (eta_d, _, _) = LeaderReference::default().evaluate(0.0);
     s.followers = (0..n)
         .map(|i| {
-            let slot = [4.0 * (i % side) as f64 - 2.0 * (side - 1) as f64, 4.0 * (1 + i / side) as f64, 0.0];
+            let slot = [
+                4.0 * (i % side) as f64 - 2.0 * (side - 1) as f64,
+                4.0 * (1 + i / side) as f64,
+                0.0,
+            ];
             let mut eta = [0.0; 6];
             for c in 0..3 {
                 eta[c] = eta_d[c] + slot[c] + if c == i % 3 { 1.0 } else { 0.0 };
@@ -814,7 +856,13 @@ mod tests {
         // MODEL §4: |z1(0)| = 11 for AUV-4 against rho0 = 12.
         let w = paper_literal().validate().unwrap();
         assert!(w.iter().any(|w| w.field == "followers[3].rho0"), "{w:?}");
-        assert!(paper().validate().unwrap().iter().all(|w| w.field != "followers[3].rho0"));
+        assert!(
+            paper()
+                .validate()
+                .unwrap()
+                .iter()
+                .all(|w| w.field != "followers[3].rho0")
+        );
     }
 
     #[test]
@@ -830,11 +878,17 @@ mod tests {
 
     #[test]
     fn events_parse_flat_with_at() {
-        let e: ScheduledEvent = serde_json::from_str(r#"{"at": 5, "kind": "comm_loss", "vehicle": 2}"#).unwrap();
+        let e: ScheduledEvent =
+            serde_json::from_str(r#"{"at": 5, "kind": "comm_loss", "vehicle": 2}"#).unwrap();
         assert_eq!(e.event, Event::CommLoss { vehicle: 2 });
-        let bad = serde_json::from_str::<ScheduledEvent>(r#"{"at": 5, "kind": "comm_loss", "vehicle": 2, "x": 1}"#);
+        let bad = serde_json::from_str::<ScheduledEvent>(
+            r#"{"at": 5, "kind": "comm_loss", "vehicle": 2, "x": 1}"#,
+        );
         assert!(bad.unwrap_err().to_string().contains("unknown field"));
-        assert!(serde_json::from_str::<ScheduledEvent>(r#"{"kind": "comm_loss", "vehicle": 2}"#).is_err());
+        assert!(
+            serde_json::from_str::<ScheduledEvent>(r#"{"kind": "comm_loss", "vehicle": 2}"#)
+                .is_err()
+        );
     }
 
     #[test]

@@ -381,7 +381,12 @@ pub fn step_for_time(at: f64, ts: f64) -> u64 {
 pub fn initial_errors(s: &Scenario) -> Result<Vec<Vector6>, SimError> {
     let (eta_d, _, _) = s.leader.evaluate(0.0);
     let parents = initial_tree(s)?.parent;
-    let by_id: BTreeMap<u32, usize> = s.followers.iter().enumerate().map(|(i, f)| (f.id, i)).collect();
+    let by_id: BTreeMap<u32, usize> = s
+        .followers
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.id, i))
+        .collect();
     Ok(s.followers
         .iter()
         .map(|f| {
@@ -414,8 +419,13 @@ fn initial_tree(s: &Scenario) -> Result<Tree, SimError> {
             formation::prim_tree(leader_pos, &members)
         }
         TreeSpec::Explicit { parents } => {
-            let by_id: BTreeMap<u32, [f64; 3]> = s.followers.iter().map(|f| (f.id, pos(f))).collect();
-            let cost = formation::tree_cost(parents, |id| if id == LEADER { leader_pos } else { by_id[&id] });
+            let by_id: BTreeMap<u32, [f64; 3]> =
+                s.followers.iter().map(|f| (f.id, pos(f))).collect();
+            let cost =
+                formation::tree_cost(
+                    parents,
+                    |id| if id == LEADER { leader_pos } else { by_id[&id] },
+                );
             Ok(Tree {
                 parent: parents.clone(),
                 cost,
@@ -454,7 +464,10 @@ impl Simulation {
         let tau_max = Vector6::from(scenario.tau_max);
         let mut followers = Vec::with_capacity(scenario.followers.len());
         for (i, spec) in scenario.followers.iter().enumerate() {
-            let params = spec.vehicle.clone().unwrap_or_else(|| scenario.vehicle.clone());
+            let params = spec
+                .vehicle
+                .clone()
+                .unwrap_or_else(|| scenario.vehicle.clone());
             let truth = VehicleModel::new(&params)?;
             let nominal = VehicleModel::new(&params.nominal(scenario.nominal_scale))?;
             let state = PlantState {
@@ -504,11 +517,18 @@ impl Simulation {
                 },
             });
         }
-        let index_of = followers.iter().enumerate().map(|(i, f)| (f.id, i)).collect();
+        let index_of = followers
+            .iter()
+            .enumerate()
+            .map(|(i, f)| (f.id, i))
+            .collect();
         let mut pending = BTreeMap::new();
         let mut next_seq = 0;
         for e in &scenario.events {
-            pending.insert((step_for_time(e.at, ts), next_seq), (e.event.clone(), false));
+            pending.insert(
+                (step_for_time(e.at, ts), next_seq),
+                (e.event.clone(), false),
+            );
             next_seq += 1;
         }
         let band = settle_band(&scenario.controller);
@@ -634,7 +654,10 @@ impl Simulation {
                 if s < self.step {
                     return Err(SimError::invalid(
                         "at",
-                        format!("{at} s is in the past (simulated time is {} s)", self.time()),
+                        format!(
+                            "{at} s is in the past (simulated time is {} s)",
+                            self.time()
+                        ),
                     ));
                 }
                 s
@@ -671,7 +694,7 @@ impl Simulation {
 
     /// Runs until the end (or failure); returns the final status.
     pub fn run_to_end(&mut self) -> &SimStatus {
-        while self.step(). running {}
+        while self.step().running {}
         &self.status
     }
 
@@ -685,7 +708,10 @@ impl Simulation {
         self.apply_due_events(k, t)?;
         let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(t);
         let vc = self.current.velocity_ned();
-        let d = self.external.as_ref().map_or_else(Vector6::zeros, |e| e.at(t));
+        let d = self
+            .external
+            .as_ref()
+            .map_or_else(Vector6::zeros, |e| e.at(t));
 
         // Control in tree order, parents first (MODEL §5), then the vehicles out of formation.
         for oi in 0..self.order.len() {
@@ -695,7 +721,12 @@ impl Simulation {
                 (eta_d, eta_d_dot, eta_d_ddot, [0.0; 3])
             } else {
                 let p = &self.followers[self.index_of[&parent]];
-                (p.state.eta, p.eso.x2_hat, p.accel_est, p.slot.unwrap_or([0.0; 3]))
+                (
+                    p.state.eta,
+                    p.eso.x2_hat,
+                    p.accel_est,
+                    p.slot.unwrap_or([0.0; 3]),
+                )
             };
             let f = &mut self.followers[i];
             let slot = f.slot.unwrap_or([0.0; 3]);
@@ -750,7 +781,8 @@ impl Simulation {
                 plant: f.state,
                 eso: f.eso,
             };
-            let (truth, nominal, act, tau_sat, eso_t0) = (&f.truth, &f.nominal, &f.actuators, f.tau_sat, f.eso_t0);
+            let (truth, nominal, act, tau_sat, eso_t0) =
+                (&f.truth, &f.nominal, &f.actuators, f.tau_sat, f.eso_t0);
             for j in 0..n_sub {
                 let tj = t + j as f64 * h;
                 rk4_step(
@@ -770,11 +802,30 @@ impl Simulation {
                 )
                 .map_err(|e| follower_error(f.id, e))?;
             }
-            if !(y.plant.eta.iter().chain(y.plant.v.iter()).all(|x| x.is_finite())) {
-                return Err(follower_error(f.id, SimError::Diverged("non-finite vehicle state".into())));
+            if !(y
+                .plant
+                .eta
+                .iter()
+                .chain(y.plant.v.iter())
+                .all(|x| x.is_finite()))
+            {
+                return Err(follower_error(
+                    f.id,
+                    SimError::Diverged("non-finite vehicle state".into()),
+                ));
             }
-            if !(y.eso.x1_hat.iter().chain(y.eso.x2_hat.iter()).chain(y.eso.dl_hat.iter()).all(|x| x.is_finite())) {
-                return Err(follower_error(f.id, SimError::Diverged("non-finite observer state".into())));
+            if !(y
+                .eso
+                .x1_hat
+                .iter()
+                .chain(y.eso.x2_hat.iter())
+                .chain(y.eso.dl_hat.iter())
+                .all(|x| x.is_finite()))
+            {
+                return Err(follower_error(
+                    f.id,
+                    SimError::Diverged("non-finite observer state".into()),
+                ));
             }
             f.state = y.plant;
             f.eso = y.eso;
@@ -793,8 +844,10 @@ impl Simulation {
         let nan6 = [f64::NAN; 6];
         for f in &mut self.followers {
             f.tau_act = f.actuators.output(&f.tau_sat, t);
-            let dl_true = lumped_disturbance(&f.truth, &f.nominal, &f.state, &f.tau_sat, &f.tau_act, vc, d)
-                .map_err(|e| follower_error(f.id, e))?;
+            let dl_true = lumped_disturbance(
+                &f.truth, &f.nominal, &f.state, &f.tau_sat, &f.tau_act, vc, d,
+            )
+            .map_err(|e| follower_error(f.id, e))?;
             let active = f.active();
             if active {
                 let st = &mut f.stats;
@@ -845,9 +898,10 @@ impl Simulation {
                     st.dl_sq[c] += dl_true[c].powi(2);
                 }
             }
-            if k % every == 0 {
+            if k.is_multiple_of(every) {
                 let diag = f.diag.as_ref();
-                let pick = |g: fn(&ControlDiagnostics) -> &Vector6| diag.map_or(nan6, |d| arr6(g(d)));
+                let pick =
+                    |g: fn(&ControlDiagnostics) -> &Vector6| diag.map_or(nan6, |d| arr6(g(d)));
                 let mut bits = 0u8;
                 for c in 0..6 {
                     if f.triggered[c] {
@@ -874,7 +928,11 @@ impl Simulation {
                     tau_cmd: arr6(&f.tau_cmd),
                     tau_act: arr6(&f.tau_act),
                     triggered: bits,
-                    parent: if active { self.tree.parent_of(f.id) } else { None },
+                    parent: if active {
+                        self.tree.parent_of(f.id)
+                    } else {
+                        None
+                    },
                     active,
                     vc: [vc[0], vc[1], vc[2]],
                 });
@@ -958,7 +1016,11 @@ impl Simulation {
         let t = self.time();
         let (eta_d, _, _) = self.leader.evaluate(t);
         let measured = self.scenario.reconfiguration.metric == CostMetric::Measured;
-        let leader = if measured { [eta_d[0], eta_d[1], eta_d[2]] } else { [0.0; 3] };
+        let leader = if measured {
+            [eta_d[0], eta_d[1], eta_d[2]]
+        } else {
+            [0.0; 3]
+        };
         let members = self
             .followers
             .iter()
@@ -986,7 +1048,11 @@ impl Simulation {
             .filter(|f| f.comm)
             .map(|f| {
                 let rel = if measured {
-                    [f.state.eta[0] - eta_d[0], f.state.eta[1] - eta_d[1], f.state.eta[2] - eta_d[2]]
+                    [
+                        f.state.eta[0] - eta_d[0],
+                        f.state.eta[1] - eta_d[1],
+                        f.state.eta[2] - eta_d[2],
+                    ]
                 } else {
                     // A follower without a slot is costed from where it is now.
                     f.slot.unwrap_or([
@@ -1012,7 +1078,11 @@ impl Simulation {
         let t = self.time();
         let k = self.step;
         self.rebuild("recompute", None, None, t, k)?;
-        Ok(self.reconfigurations.last().cloned().expect("rebuild logs a reconfiguration"))
+        Ok(self
+            .reconfigurations
+            .last()
+            .cloned()
+            .expect("rebuild logs a reconfiguration"))
     }
 
     fn rebuild(
@@ -1038,7 +1108,8 @@ impl Simulation {
             }
             let (leader, members) = self.metric_positions();
             let pos: BTreeMap<u32, [f64; 3]> = members.into_iter().collect();
-            let cost = formation::tree_cost(&parent, |id| if id == LEADER { leader } else { pos[&id] });
+            let cost =
+                formation::tree_cost(&parent, |id| if id == LEADER { leader } else { pos[&id] });
             Tree { parent, cost }
         };
         let moved: Vec<usize> = (0..self.followers.len())
@@ -1046,7 +1117,9 @@ impl Simulation {
                 let f = &self.followers[i];
                 f.active()
                     && (old.parent_of(f.id) != tree.parent_of(f.id)
-                        || assignment.as_ref().is_some_and(|a| a.slot_of.contains_key(&f.id)))
+                        || assignment
+                            .as_ref()
+                            .is_some_and(|a| a.slot_of.contains_key(&f.id)))
             })
             .collect();
         self.set_tree(tree);
@@ -1133,7 +1206,11 @@ impl Simulation {
                     error: f.z1.map(|z| arr6(&z)),
                     lower: f.diag.as_ref().map(|d| arr6(&d.lower)),
                     upper: f.diag.as_ref().map(|d| arr6(&d.upper)),
-                    parent: if f.active() { self.tree.parent_of(f.id) } else { None },
+                    parent: if f.active() {
+                        self.tree.parent_of(f.id)
+                    } else {
+                        None
+                    },
                     comm: f.comm,
                     slot: f.slot,
                     triggered: f.triggered,
