@@ -4,5 +4,6 @@
 //! `core` holds the deterministic science (plant, observer, controllers, graph
 //! algorithms, engine); `cli` the headless command line on top of it.
 
+pub mod algorithms;
 pub mod cli;
 pub mod core;
