@@ -10,7 +10,7 @@
 //! parent index), so equal weights are resolved by lowest index, independently of the
 //! frontier's internal order.
 
-use super::{check_value, counted};
+use super::{MAX_MAGNITUDE, check_value, counted};
 use crate::core::error::SimError;
 
 /// One tree edge: `from` is the parent (already in the tree), `to` the child it attaches.
@@ -80,27 +80,52 @@ pub(crate) fn validate_matrix(cost: &[Vec<Option<f64>>], root: usize) -> Result<
     check_root(root, n, "the matrix has")?;
     for (i, row) in cost.iter().enumerate() {
         for (j, entry) in row.iter().enumerate() {
-            if let Some(w) = *entry {
-                check_value(w, "weight", true)
-                    .map_err(|message| SimError::invalid(format!("cost[{i}][{j}]"), message))?;
+            if let Some(w) = *entry
+                // One comparison accepts every ordinary weight (false for NaN, ±inf, < 0).
+                && !(0.0..=MAX_MAGNITUDE).contains(&w)
+            {
+                let message = check_value(w, "weight", true).err().unwrap_or_default();
+                return Err(SimError::invalid(format!("cost[{i}][{j}]"), message));
             }
         }
     }
-    for (i, row) in cost.iter().enumerate() {
-        for (j, &entry) in row.iter().enumerate().skip(i + 1) {
-            if entry != cost[j][i] {
-                return Err(SimError::invalid(
-                    format!("cost[{i}][{j}]"),
-                    format!(
-                        "{} but cost[{j}][{i}] = {}: the matrix is not symmetric",
-                        show(entry),
-                        show(cost[j][i])
-                    ),
-                ));
+    if !symmetric_by_tiles(cost) {
+        // Rare path: rescan in row order so the report names the first asymmetric entry.
+        for (i, row) in cost.iter().enumerate() {
+            for (j, &entry) in row.iter().enumerate().skip(i + 1) {
+                if entry != cost[j][i] {
+                    return Err(SimError::invalid(
+                        format!("cost[{i}][{j}]"),
+                        format!(
+                            "{} but cost[{j}][{i}] = {}: the matrix is not symmetric",
+                            show(entry),
+                            show(cost[j][i])
+                        ),
+                    ));
+                }
             }
         }
     }
     Ok(())
+}
+
+/// Whether `cost` equals its transpose, compared tile by tile so both sides of each
+/// comparison stay in cache (a plain column walk touches a new row per entry).
+fn symmetric_by_tiles(cost: &[Vec<Option<f64>>]) -> bool {
+    const TILE: usize = 32;
+    let n = cost.len();
+    for i0 in (0..n).step_by(TILE) {
+        for j0 in (i0..n).step_by(TILE) {
+            for (i, row) in cost.iter().enumerate().take((i0 + TILE).min(n)).skip(i0) {
+                for j in j0.max(i + 1)..(j0 + TILE).min(n) {
+                    if row[j] != cost[j][i] {
+                        return false;
+                    }
+                }
+            }
+        }
+    }
+    true
 }
 
 /// Checks the points for [`prim_positions`]: non-empty, root in range, finite coordinates.
@@ -126,7 +151,8 @@ pub(crate) fn prim_matrix_unchecked(
     cost: &[Vec<Option<f64>>],
     root: usize,
 ) -> Result<Mst, SimError> {
-    grow(cost.len(), root, MatrixFrontier { cost })
+    let scratch = vec![0.0; cost.len() - 1];
+    grow(cost.len(), root, MatrixFrontier { cost, scratch })
 }
 
 /// [`prim_positions`] without validation; the caller must have run [`validate_positions`].
@@ -152,53 +178,151 @@ fn show(entry: Option<f64>) -> String {
     entry.map_or_else(|| "null".to_owned(), |w| w.to_string())
 }
 
-/// Marks "no parent yet" in the frontier; never a valid vertex index.
-const NO_PARENT: usize = usize::MAX;
-
 /// The vertices outside the tree, in slots `0..len`, with the best known link of each.
+///
+/// Vertex and parent indices are also kept as `f64` (exact below 2⁵³): every comparison of
+/// the better-link and tie rules is then a floating-point comparison, and the relaxation
+/// pass vectorises with plain SSE2 (which has no 64-bit integer comparison).
 struct Slots {
     vertex: Vec<usize>,
+    vertex_f: Vec<f64>,
     key: Vec<f64>,
-    parent: Vec<usize>,
+    parent_f: Vec<f64>,
+    /// Second buffers for `key` and `parent_f`: a relaxation reads one pair and writes the
+    /// other, then swaps them. Updated in place, the stores become conditional (an
+    /// unchanged slot needs none) and the pass stops vectorising.
+    key_next: Vec<f64>,
+    parent_next: Vec<f64>,
+}
+
+impl Slots {
+    fn new(outside: Vec<usize>) -> Self {
+        let len = outside.len();
+        Slots {
+            vertex_f: outside.iter().map(|&u| u as f64).collect(),
+            vertex: outside,
+            key: vec![f64::INFINITY; len],
+            parent_f: vec![f64::INFINITY; len],
+            key_next: vec![f64::INFINITY; len],
+            parent_next: vec![f64::INFINITY; len],
+        }
+    }
+
+    fn swap_remove(&mut self, k: usize) {
+        self.vertex.swap_remove(k);
+        self.vertex_f.swap_remove(k);
+        self.key.swap_remove(k);
+        self.parent_f.swap_remove(k);
+        // Only the length matters: the next relaxation overwrites every slot.
+        self.key_next.pop();
+        self.parent_next.pop();
+    }
 }
 
 /// How the weights are obtained: from a matrix row, or from coordinates.
 trait Frontier {
-    /// Lowers the key of every outside vertex that `v` (just added) offers a better link to.
-    fn relax(&mut self, v: usize, slots: &mut Slots);
+    /// Lowers the key of every outside vertex that `v` (just added) offers a better link
+    /// to, and returns the smallest key with the lowest vertex holding it.
+    fn relax(&mut self, v: usize, slots: &mut Slots) -> (f64, f64);
     /// Mirrors `Slots`' swap-removal of slot `k` in any per-slot data the frontier keeps.
     fn swap_remove(&mut self, k: usize);
     /// Turns a key into the reported edge weight.
     fn weight(&self, key: f64) -> f64;
 }
 
-/// The better-link rule shared by both frontiers: smaller weight, then lower parent index.
+/// Slots per chunk in the relaxation passes; the minima keep one accumulator per lane,
+/// which breaks their loop-carried dependency so the passes vectorise.
+const LANES: usize = 4;
+
+/// `a < b`, or equal and `ia < ib`: the lexicographic order behind every tie rule here.
+/// Non-short-circuit `&` and `|` keep it free of branches, since the outcome is unpredictable.
 #[inline(always)]
-fn improves(w: f64, v: usize, key: f64, parent: usize) -> bool {
-    w < key || (w == key && v < parent)
+fn before(a: f64, ia: f64, b: f64, ib: f64) -> bool {
+    (a < b) | ((a == b) & (ia < ib))
 }
 
+/// Relaxes every slot with the weight `w[slot]` offered by new tree vertex `v`: a link
+/// replaces the current one if it is lighter, or as light from a lower-index parent.
+/// Returns the smallest key and the lowest vertex holding it.
+///
+/// Three passes over fixed-size chunks, each made of selects and minima only, so that the
+/// compiler vectorises all of them (fused, it falls back to branches): the relaxation, the
+/// minimum key, then the lowest vertex among the slots holding that minimum.
+fn relax_all(v: usize, slots: &mut Slots, w: &[f64]) -> (f64, f64) {
+    let vf = v as f64;
+    let len = slots.key.len();
+    let (key, key_tail) = slots.key[..len].as_chunks::<LANES>();
+    let (parent, parent_tail) = slots.parent_f[..len].as_chunks::<LANES>();
+    let (key_next, key_next_tail) = slots.key_next[..len].as_chunks_mut::<LANES>();
+    let (parent_next, parent_next_tail) = slots.parent_next[..len].as_chunks_mut::<LANES>();
+    let (weight, weight_tail) = w[..len].as_chunks::<LANES>();
+    let chunks = key.iter().zip(parent).zip(weight);
+    for (((k4, p4), w4), (kn, pn)) in chunks.zip(key_next.iter_mut().zip(parent_next.iter_mut())) {
+        for lane in 0..LANES {
+            let better = before(w4[lane], vf, k4[lane], p4[lane]);
+            pn[lane] = if better { vf } else { p4[lane] };
+            kn[lane] = if better { w4[lane] } else { k4[lane] };
+        }
+    }
+    let tail = key_tail.iter().zip(parent_tail).zip(weight_tail);
+    for (((&k, &p), &w), (kn, pn)) in tail.zip(key_next_tail.iter_mut().zip(parent_next_tail)) {
+        let better = before(w, vf, k, p);
+        *pn = if better { vf } else { p };
+        *kn = if better { w } else { k };
+    }
+    std::mem::swap(&mut slots.key, &mut slots.key_next);
+    std::mem::swap(&mut slots.parent_f, &mut slots.parent_next);
+    let (key, key_tail) = slots.key[..len].as_chunks::<LANES>();
+    let mut lowest = [f64::INFINITY; LANES];
+    for k4 in key {
+        for lane in 0..LANES {
+            lowest[lane] = smaller(k4[lane], lowest[lane]);
+        }
+    }
+    for &k in key_tail {
+        lowest[0] = smaller(k, lowest[0]);
+    }
+    let min = lowest.iter().fold(f64::INFINITY, |a, &b| smaller(a, b));
+    let (vertex, vertex_tail) = slots.vertex_f[..len].as_chunks::<LANES>();
+    let mut first = [f64::INFINITY; LANES];
+    let holder = |key: f64, u: f64, first: &mut f64| {
+        *first = smaller(if key == min { u } else { f64::INFINITY }, *first);
+    };
+    for (k4, u4) in key.iter().zip(vertex) {
+        for lane in 0..LANES {
+            holder(k4[lane], u4[lane], &mut first[lane]);
+        }
+    }
+    for (&k, &u) in key_tail.iter().zip(vertex_tail) {
+        holder(k, u, &mut first[0]);
+    }
+    (min, first.iter().fold(f64::INFINITY, |a, &b| smaller(a, b)))
+}
+
+/// `min` for NaN-free inputs, as one instruction (`f64::min` also handles NaN).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// Weights from a matrix row; `scratch` holds them for [`relax_all`].
 struct MatrixFrontier<'a> {
     cost: &'a [Vec<Option<f64>>],
+    scratch: Vec<f64>,
 }
 
 impl Frontier for MatrixFrontier<'_> {
     #[inline]
-    fn relax(&mut self, v: usize, slots: &mut Slots) {
+    fn relax(&mut self, v: usize, slots: &mut Slots) -> (f64, f64) {
         let row = &self.cost[v];
-        for ((&u, key), parent) in slots
-            .vertex
-            .iter()
-            .zip(slots.key.iter_mut())
-            .zip(slots.parent.iter_mut())
-        {
-            if let Some(w) = row[u]
-                && improves(w, v, *key, *parent)
-            {
-                *key = w;
-                *parent = v;
-            }
+        let len = slots.vertex.len();
+        // A missing link is an infinite weight: it never lowers a key. (On an infinite key
+        // it may record a parent, but a vertex is only taken once its key is finite, and
+        // the finite link that made it so set the parent.)
+        for (w, &u) in self.scratch[..len].iter_mut().zip(&slots.vertex) {
+            *w = row[u].unwrap_or(f64::INFINITY);
         }
+        relax_all(v, slots, &self.scratch)
     }
 
     fn swap_remove(&mut self, _k: usize) {}
@@ -215,6 +339,8 @@ struct PointFrontier<'a> {
     x: Vec<f64>,
     y: Vec<f64>,
     z: Vec<f64>,
+    /// Squared distances from the newest tree vertex, per slot.
+    scratch: Vec<f64>,
 }
 
 impl<'a> PointFrontier<'a> {
@@ -230,25 +356,22 @@ impl<'a> PointFrontier<'a> {
             x: outside().map(|(_, p)| p[0]).collect(),
             y: outside().map(|(_, p)| p[1]).collect(),
             z: outside().map(|(_, p)| p[2]).collect(),
+            scratch: vec![0.0; positions.len() - 1],
         }
     }
 }
 
 impl Frontier for PointFrontier<'_> {
     #[inline]
-    fn relax(&mut self, v: usize, slots: &mut Slots) {
+    fn relax(&mut self, v: usize, slots: &mut Slots) -> (f64, f64) {
         let [px, py, pz] = self.positions[v];
         let len = slots.key.len();
-        let (x, y, z) = (&self.x[..len], &self.y[..len], &self.z[..len]);
-        let (key, parent) = (&mut slots.key[..len], &mut slots.parent[..len]);
-        for k in 0..len {
-            let (dx, dy, dz) = (x[k] - px, y[k] - py, z[k] - pz);
-            let d2 = dx * dx + dy * dy + dz * dz;
-            if improves(d2, v, key[k], parent[k]) {
-                key[k] = d2;
-                parent[k] = v;
-            }
+        let coordinates = self.x[..len].iter().zip(&self.y[..len]).zip(&self.z[..len]);
+        for (d2, ((&x, &y), &z)) in self.scratch[..len].iter_mut().zip(coordinates) {
+            let (dx, dy, dz) = (x - px, y - py, z - pz);
+            *d2 = dx * dx + dy * dy + dz * dz;
         }
+        relax_all(v, slots, &self.scratch)
     }
 
     fn swap_remove(&mut self, k: usize) {
@@ -264,19 +387,20 @@ impl Frontier for PointFrontier<'_> {
 
 /// Prim's loop over `n` vertices from `root`, generic in where the weights come from.
 fn grow(n: usize, root: usize, mut frontier: impl Frontier) -> Result<Mst, SimError> {
-    let mut slots = Slots {
-        vertex: (0..n).filter(|&u| u != root).collect(),
-        key: vec![f64::INFINITY; n - 1],
-        parent: vec![NO_PARENT; n - 1],
-    };
+    let outside: Vec<usize> = (0..n).filter(|&u| u != root).collect();
+    // slot_of[u]: the slot holding outside vertex u, kept up to date across swap-removals.
+    let mut slot_of = vec![usize::MAX; n];
+    for (k, &u) in outside.iter().enumerate() {
+        slot_of[u] = k;
+    }
+    let mut slots = Slots::new(outside);
     let mut parent = vec![None; n];
     let mut edges = Vec::with_capacity(n - 1);
     let mut total = 0.0;
     let mut newest = root;
     while !slots.vertex.is_empty() {
-        frontier.relax(newest, &mut slots);
-        let best = cheapest(&slots);
-        if slots.key[best] == f64::INFINITY {
+        let (lowest, to_f) = frontier.relax(newest, &mut slots);
+        if lowest == f64::INFINITY {
             // No cut edge left: the frontier is exactly what the root cannot reach.
             let mut unreachable = slots.vertex.clone();
             unreachable.sort_unstable();
@@ -286,15 +410,18 @@ fn grow(n: usize, root: usize, mut frontier: impl Frontier) -> Result<Mst, SimEr
                 counted("vertex", "vertices", &unreachable)
             )));
         }
-        let (to, from) = (slots.vertex[best], slots.parent[best]);
-        let weight = frontier.weight(slots.key[best]);
+        let to = to_f as usize;
+        let best = slot_of[to];
+        let from = slots.parent_f[best] as usize;
+        let weight = frontier.weight(lowest);
         parent[to] = Some(from);
         edges.push(MstEdge { from, to, weight });
         total += weight;
-        slots.vertex.swap_remove(best);
-        slots.key.swap_remove(best);
-        slots.parent.swap_remove(best);
+        slots.swap_remove(best);
         frontier.swap_remove(best);
+        if let Some(&moved) = slots.vertex.get(best) {
+            slot_of[moved] = best;
+        }
         newest = to;
     }
     Ok(Mst {
@@ -302,20 +429,6 @@ fn grow(n: usize, root: usize, mut frontier: impl Frontier) -> Result<Mst, SimEr
         edges,
         total,
     })
-}
-
-/// Slot of the smallest key; equal keys go to the lower vertex index (each vertex holds one
-/// slot, and its parent already follows the lowest-index rule of [`improves`]).
-#[inline]
-fn cheapest(slots: &Slots) -> usize {
-    let mut best = 0;
-    for k in 1..slots.key.len() {
-        let (kk, kb) = (slots.key[k], slots.key[best]);
-        if kk < kb || (kk == kb && slots.vertex[k] < slots.vertex[best]) {
-            best = k;
-        }
-    }
-    best
 }
 
 #[cfg(test)]
