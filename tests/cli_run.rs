@@ -180,7 +180,7 @@ fn bad_scenarios_fail_with_a_message_naming_the_field() {
         &std::fs::read_to_string(repo("api/scenarios/open-loop.json")).unwrap(),
     )
     .unwrap();
-    s["followers"][1]["initial"]["eta"][4] = serde_json::json!(1.5707963267948966);
+    s["followers"][1]["initial"]["eta"][4] = serde_json::json!(std::f64::consts::FRAC_PI_2);
     let file = dir.path().join("bad.json");
     std::fs::write(&file, s.to_string()).unwrap();
     let o = bin()

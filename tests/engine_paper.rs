@@ -179,9 +179,9 @@ fn saturation_while_converging_not_in_steady_state() {
     assert!(any, "the paper scenario saturates while converging");
     let tau_max = scenario::paper().tau_max;
     for row in r.telemetry.iter().filter(|row| row.active && row.t >= 90.0) {
-        for k in 0..6 {
+        for (k, limit) in tau_max.iter().enumerate() {
             assert!(
-                row.tau_cmd[k].abs() < tau_max[k],
+                row.tau_cmd[k].abs() < *limit,
                 "saturated at t = {} ({})",
                 row.t,
                 row.vehicle
