@@ -22,6 +22,9 @@ pub struct VehicleModel {
     m_a: Matrix6,
     m: Matrix6,
     m_inv: Matrix6,
+    /// `(diag M, diag M⁻¹)` when M is diagonal (r_g = 0, the paper's vehicle): products with M
+    /// and M⁻¹ then cost 6 multiplications instead of 36.
+    m_diag: Option<(Vector6, Vector6)>,
     d_l: Vector6,
     d_q: Vector6,
     /// Weight W, N.
@@ -51,9 +54,17 @@ impl VehicleModel {
         m_rb.fixed_view_mut::<3, 3>(3, 3).copy_from(&i_o);
         let m_a = Matrix6::from_diagonal(&Vector6::from(p.added_mass));
         let m_total = m_rb + m_a;
-        let m_inv = m_total.try_inverse().ok_or_else(|| {
-            SimError::invalid("vehicle", "mass matrix M = M_RB + M_A is not invertible")
-        })?;
+        let is_diagonal = (0..6).all(|i| (0..6).all(|j| i == j || m_total[(i, j)] == 0.0));
+        let (m_inv, m_diag) = if is_diagonal {
+            let d = m_total.diagonal();
+            let d_inv = d.map(|x| 1.0 / x);
+            (Matrix6::from_diagonal(&d_inv), Some((d, d_inv)))
+        } else {
+            let inv = m_total.try_inverse().ok_or_else(|| {
+                SimError::invalid("vehicle", "mass matrix M = M_RB + M_A is not invertible")
+            })?;
+            (inv, None)
+        };
         let w = p.weight_n();
         let b = p.buoyancy_n();
         Ok(VehicleModel {
@@ -62,6 +73,7 @@ impl VehicleModel {
             m_a,
             m: m_total,
             m_inv,
+            m_diag,
             d_l: Vector6::from(p.damping_linear),
             d_q: Vector6::from(p.damping_quadratic),
             w,
@@ -83,6 +95,24 @@ impl VehicleModel {
     /// `M⁻¹`, precomputed.
     pub fn mass_inv(&self) -> &Matrix6 {
         &self.m_inv
+    }
+
+    /// `M x`, using the diagonal when M is diagonal (bit-identical to the full product).
+    #[inline]
+    pub fn mul_mass(&self, x: &Vector6) -> Vector6 {
+        match &self.m_diag {
+            Some((d, _)) => d.component_mul(x),
+            None => self.m * x,
+        }
+    }
+
+    /// `M⁻¹ x`, using the diagonal when M is diagonal (bit-identical to `mass_inv() * x`).
+    #[inline]
+    pub fn mul_mass_inv(&self, x: &Vector6) -> Vector6 {
+        match &self.m_diag {
+            Some((_, d)) => d.component_mul(x),
+            None => self.m_inv * x,
+        }
     }
 
     /// Rigid-body inertia `M_RB` about CO (Fossen 2021 ch. 3).
@@ -119,7 +149,7 @@ impl VehicleModel {
     /// linear in the inertia, so the sum is the form of `M`).
     #[inline]
     pub fn coriolis_times(&self, x: &Vector6) -> Vector6 {
-        kirchhoff_coriolis_times(&self.m, x)
+        kirchhoff_from_momentum(&self.mul_mass(x), x)
     }
 
     /// Damping matrix `D(v_r) = diag(D_L) + diag(D_Q ∘ |v_r|)` (MODEL §1, paper Table 2).
@@ -189,7 +219,7 @@ impl VehicleModel {
         vr[2] -= vc_b.z;
         let rhs =
             tau_act + d - self.coriolis_times(&vr) - self.damping_times(&vr) - self.restoring_at(a);
-        let mut v_dot = self.m_inv * rhs;
+        let mut v_dot = self.mul_mass_inv(&rhs);
         // ν̇_c = −ω × (Rᵀ vc_n): an irrotational current constant in NED, seen from the rotating body.
         let nu_c_dot = -omega.cross(&vc_b);
         v_dot[0] += nu_c_dot.x;
@@ -221,7 +251,7 @@ impl VehicleModel {
 
     /// Kinetic energy `½ vᵀ M v`, J (rigid body plus added mass).
     pub fn kinetic_energy(&self, v: &Vector6) -> f64 {
-        0.5 * v.dot(&(self.m * v))
+        0.5 * v.dot(&self.mul_mass(v))
     }
 
     /// Potential of the restoring forces, J: `U = (B − W) z − (W r_g − B r_b)·(Rᵀ e₃) + |W r_g − B r_b|`,
@@ -254,7 +284,12 @@ pub fn kirchhoff_coriolis(m: &Matrix6, x: &Vector6) -> Matrix6 {
 /// `C(M, x) x` of [`kirchhoff_coriolis`] without the matrix: `[x₂ × a; x₁ × a + x₂ × b]`, `[a; b] = M x`.
 #[inline]
 pub fn kirchhoff_coriolis_times(m: &Matrix6, x: &Vector6) -> Vector6 {
-    let p = m * x;
+    kirchhoff_from_momentum(&(m * x), x)
+}
+
+/// `C(M, x) x` from the generalised momentum `p = M x`.
+#[inline]
+fn kirchhoff_from_momentum(p: &Vector6, x: &Vector6) -> Vector6 {
     let a = Vector3::new(p[0], p[1], p[2]);
     let b = Vector3::new(p[3], p[4], p[5]);
     let x1 = Vector3::new(x[0], x[1], x[2]);
