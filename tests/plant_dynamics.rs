@@ -64,6 +64,16 @@ proptest! {
         prop_assert!((m.mass_matrix() * m.mass_inv() - Matrix6::identity()).norm() < 1e-12);
     }
 
+    /// The diagonal fast path for M x and M⁻¹ x (r_g = 0) and the general path (r_g ≠ 0) both
+    /// agree with the full matrix products.
+    #[test]
+    fn mass_products_match_the_matrices(x in v6(), rg in r3(0.2)) {
+        for m in [paper(), offset_vehicle(rg, [0.0, 0.0, -0.05])] {
+            prop_assert!((m.mul_mass(&x) - m.mass_matrix() * x).norm() < 1e-12);
+            prop_assert!((m.mul_mass_inv(&x) - m.mass_inv() * x).norm() < 1e-14);
+        }
+    }
+
     /// g(η) equals Fossen 2021 eq. (4.6) written out component by component, for any W, B, r_g, r_b.
     #[test]
     fn restoring_matches_fossen_eq_4_6(
