@@ -118,6 +118,9 @@ struct Case {
     e0: Vector6,
     rho0: f64,
     tp: f64,
+    /// A formation change: at this time the slot moves by this offset and the
+    /// controller is restarted (MODEL §4).
+    slot_change: Option<(f64, Vector6)>,
 }
 
 impl Case {
@@ -132,6 +135,7 @@ impl Case {
             e0: Vector6::new(2.0, -2.0, 7.0, -0.1, 0.1, 0.1),
             rho0: 10.0,
             tp: 8.0,
+            slot_change: None,
         }
     }
 }
@@ -162,7 +166,7 @@ struct Metrics {
 fn run(case: &Case) -> Metrics {
     let g = g_matrix();
     let dmp = damping();
-    let off = Vector6::from_column_slice(&OFFSET);
+    let mut off = Vector6::from_column_slice(&OFFSET);
     let (l0, ld0, _) = leader(0.0);
     let x1 = l0 + off + case.e0;
     let x2 = ld0 + Vector6::repeat(0.1);
@@ -187,6 +191,12 @@ fn run(case: &Case) -> Metrics {
     for k in 0..n {
         let t = k as f64 * TS;
         let (ld, ldd, lddd) = leader(t);
+        if let Some((tc, shift)) = case.slot_change
+            && k == (tc / TS).round() as usize
+        {
+            off += shift;
+            ctrl.restart(t, &(st.x1 - ld - off));
+        }
         let z1 = st.x1 - ld - off;
         let sg = FollowerSignals {
             t,
@@ -210,7 +220,11 @@ fn run(case: &Case) -> Metrics {
                 m.triggers[c] += 1;
             }
             let rel = z1[c].abs() / rho_inf;
-            if t >= case.tp {
+            let phase_start = match case.slot_change {
+                Some((tc, _)) if t >= tc => tc,
+                _ => 0.0,
+            };
+            if t >= phase_start + case.tp {
                 m.max_rel_after_tp = m.max_rel_after_tp.max(rel);
             }
             if t >= case.duration - 10.0 {
@@ -377,5 +391,24 @@ fn ftitsmc_settles_slower_than_ppfntsmc() {
         ft.max_abs_last10.iter().all(|e| *e < 0.1),
         "ftitsmc converges too: {:?}",
         ft.max_abs_last10
+    );
+}
+
+/// MODEL §4 [choice]: a formation change moves the error; the engine restarts the
+/// performance function and the error stays inside the new bound, back inside
+/// rho_inf within Tp of the change.
+#[test]
+fn restart_on_formation_change_keeps_bounds() {
+    let mut case = Case::paper(ControllerConfig::default());
+    case.slot_change = Some((15.0, Vector6::new(-3.0, 4.0, 0.0, 0.0, 0.0, 0.0)));
+    case.duration = 40.0;
+    let m = run(&case);
+    eprintln!("formation change at 15 s: {m:?}");
+    assert_eq!(m.violations, 0);
+    assert!(m.max_rel_after_tp < 1.0, "{}", m.max_rel_after_tp);
+    assert!(
+        m.settling > 15.0 && m.settling < 15.0 + case.tp,
+        "settled at {}",
+        m.settling
     );
 }

@@ -26,6 +26,25 @@ pub fn sig6(x: &Vector6, a: f64) -> Vector6 {
     x.map(|xi| sig(xi, a))
 }
 
+/// `m^a` for `m >= 0`, with exact fast paths for the exponents the laws use
+/// most (0, 0.5, 1, 1.5, 2: `sqrt` is correctly rounded, `powf` is ~5x slower).
+#[inline]
+pub fn pow_abs(m: f64, a: f64) -> f64 {
+    if a == 0.5 {
+        m.sqrt()
+    } else if a == 1.0 {
+        m
+    } else if a == 1.5 {
+        m * m.sqrt()
+    } else if a == 2.0 {
+        m * m
+    } else if a == 0.0 {
+        1.0
+    } else {
+        m.powf(a)
+    }
+}
+
 /// Element-wise sign with `sign(0) = 0`.
 #[inline]
 pub fn sign(x: f64) -> f64 {
@@ -53,6 +72,20 @@ mod tests {
         assert_eq!(sig(0.0, -0.2), 0.0);
         assert_eq!(sig(-4.0, 0.5), -2.0);
         assert_eq!(sig(4.0, 0.5), 2.0);
+    }
+
+    #[test]
+    fn pow_abs_matches_powf() {
+        for m in [0.0, 1e-300, 0.3, 2.0, 1e100] {
+            for a in [0.0, 0.5, 1.0, 1.5, 2.0, 0.7, 1.1] {
+                let want = f64::powf(m, a);
+                let got = pow_abs(m, a);
+                assert!(
+                    (got - want).abs() <= 1e-15 * want.abs(),
+                    "{m}^{a}: {got} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]

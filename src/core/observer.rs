@@ -136,6 +136,30 @@ pub fn sig_guarded(e: f64, a: f64, e_min: f64) -> f64 {
     }
 }
 
+/// `(sig^a(e), sig^(2a-1)(e), sig^(3a-2)(e))` with one `powf`: with `m = |e|`,
+/// `P = m^a` and `r = P/m = m^(a-1)`, the three magnitudes are `P`, `P r`,
+/// `P r²` (the ratio form avoids underflow of `P²` for tiny `m`). A negative
+/// exponent uses the guard of [`sig_guarded`] below `e_min`.
+#[inline]
+fn sig_triple(e: f64, a1: f64, a2: f64, a3: f64, e_min: f64) -> (f64, f64, f64) {
+    if e == 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    let m = e.abs();
+    if m < e_min && (a2 < 0.0 || a3 < 0.0) {
+        return (
+            sig_guarded(e, a1, e_min),
+            sig_guarded(e, a2, e_min),
+            sig_guarded(e, a3, e_min),
+        );
+    }
+    let p = m.powf(a1);
+    let r = p / m;
+    let p2 = p * r;
+    let p3 = p2 * r;
+    (p.copysign(e), p2.copysign(e), p3.copysign(e))
+}
+
 impl EsoParams {
     /// The gains as printed in the paper (sec. 4.1): c = (500, 50, 2000), a1 = 0.6, b1 = 1.4.
     pub fn paper_literal() -> Self {
@@ -224,7 +248,7 @@ impl EsoParams {
     ) -> EsoState {
         let (a2, a3, b2, b3) = self.exponents();
         // T(t) = 0 for t <= Tu (the b exponents > 1 act far from zero), 1 after.
-        let (e1, e2, e3) = if t_local > self.switch_time_s {
+        let (x1e, x2e, x3e) = if t_local > self.switch_time_s {
             (self.a1, a2, a3)
         } else {
             (self.b1, b2, b3)
@@ -232,10 +256,10 @@ impl EsoParams {
         let mut d = EsoState::zeros();
         for k in 0..6 {
             let e = x1[k] - st.x1_hat[k];
-            d.x1_hat[k] = st.x2_hat[k] + self.c1 * sig_guarded(e, e1, self.e_min);
-            d.x2_hat[k] =
-                f_hat[k] + g_tau[k] + st.dl_hat[k] + self.c2 * sig_guarded(e, e2, self.e_min);
-            d.dl_hat[k] = self.c3 * sig_guarded(e, e3, self.e_min) + self.dv * sign(e);
+            let (s1, s2, s3) = sig_triple(e, x1e, x2e, x3e, self.e_min);
+            d.x1_hat[k] = st.x2_hat[k] + self.c1 * s1;
+            d.x2_hat[k] = f_hat[k] + g_tau[k] + st.dl_hat[k] + self.c2 * s2;
+            d.dl_hat[k] = self.c3 * s3 + self.dv * sign(e);
         }
         d
     }
@@ -279,6 +303,24 @@ mod tests {
             let d = p.derivative(2.0, &x1, &st, &Vector6::zeros(), &Vector6::zeros());
             assert!(d.is_finite(), "e = {e}");
             assert!(d.dl_hat[0].abs() <= p.c3 * p.e_min.powf(a3) + p.dv + 1e-9);
+        }
+    }
+
+    /// The one-powf evaluation agrees with three separate powers.
+    #[test]
+    fn sig_triple_matches_separate_powers() {
+        for (a1, emin) in [(0.9, 1e-6), (0.6, 1e-6), (1.1, 1e-6), (1.4, 1e-6)] {
+            let (a2, a3) = (2.0 * a1 - 1.0, 3.0 * a1 - 2.0);
+            for e in [1e-300, -1e-12, 3e-7, -0.02, 1.0, 7.5, -1e5] {
+                let (s1, s2, s3) = sig_triple(e, a1, a2, a3, emin);
+                for (got, a) in [(s1, a1), (s2, a2), (s3, a3)] {
+                    let want = sig_guarded(e, a, emin);
+                    assert!(
+                        (got - want).abs() <= 1e-13 * want.abs(),
+                        "{e} {a}: {got} vs {want}"
+                    );
+                }
+            }
         }
     }
 

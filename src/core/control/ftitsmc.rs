@@ -15,6 +15,7 @@
 use super::performance::{PerformanceFunction, PerformanceParams};
 use super::{
     ControlDiagnostics, ControlOutput, Controller, FollowerSignals, check_signals, finite6,
+    solve6_pair,
 };
 use crate::core::error::SimError;
 use crate::core::math::{Vector6, sig, sig6};
@@ -148,7 +149,7 @@ impl Controller for Ftitsmc {
             -p.gamma1 * sig(s[k], p.r1) - p.gamma2 * crate::core::math::sign(s[k])
         });
         let rhs = -sg.f + (sg.parent_accel - g1 - g2 + reach) / sg.a_id - sg.dl_hat;
-        let u = sg.g.lu().solve(&rhs).ok_or_else(|| {
+        let (u, _) = solve6_pair(&sg.g, &rhs, &Vector6::zeros()).ok_or_else(|| {
             SimError::Diverged(format!(
                 "ftitsmc: nominal G(x1) is singular at t = {}",
                 sg.t

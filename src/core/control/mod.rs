@@ -1,4 +1,4 @@
-//! Observers' consumers: the controllers and their parts (paper sec. 3.3-3.4, MODEL §4-§5, §8).
+//! The controllers and their parts (paper sec. 3.3-3.4, MODEL §4-§5, §8).
 //!
 //! * [`performance`]: the prescribed-performance function and error transform (eq. 18-33);
 //! * [`ppfntsmc`]: the paper's nonsingular terminal sliding-mode law (eq. 34-43);
@@ -246,6 +246,56 @@ pub fn spectral_norm(g: &Matrix6, warm: &mut Vector6) -> f64 {
     gtg.symmetric_eigenvalues().max().max(0.0).sqrt()
 }
 
+/// Solves `G x = b1` and `G x = b2` by Gaussian elimination with partial
+/// pivoting on a stack copy (about 4x cheaper than a general LU for 6×6).
+/// `None` when a pivot is zero or non-finite (G singular).
+pub fn solve6_pair(g: &Matrix6, b1: &Vector6, b2: &Vector6) -> Option<(Vector6, Vector6)> {
+    let mut a = [[0.0f64; 8]; 6];
+    for (i, row) in a.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().take(6).enumerate() {
+            *v = g[(i, j)];
+        }
+        row[6] = b1[i];
+        row[7] = b2[i];
+    }
+    for c in 0..6 {
+        let mut piv = c;
+        for r in c + 1..6 {
+            if a[r][c].abs() > a[piv][c].abs() {
+                piv = r;
+            }
+        }
+        let p = a[piv][c];
+        if p == 0.0 || !p.is_finite() {
+            return None;
+        }
+        a.swap(c, piv);
+        let inv = 1.0 / p;
+        let pivot_row = a[c];
+        for row in a.iter_mut().skip(c + 1) {
+            let f = row[c] * inv;
+            if f != 0.0 {
+                for (x, pv) in row.iter_mut().zip(pivot_row.iter()).skip(c) {
+                    *x -= f * pv;
+                }
+            }
+        }
+    }
+    let mut x1 = Vector6::zeros();
+    let mut x2 = Vector6::zeros();
+    for i in (0..6).rev() {
+        let mut s1 = a[i][6];
+        let mut s2 = a[i][7];
+        for j in i + 1..6 {
+            s1 -= a[i][j] * x1[j];
+            s2 -= a[i][j] * x2[j];
+        }
+        x1[i] = s1 / a[i][i];
+        x2[i] = s2 / a[i][i];
+    }
+    Some((x1, x2))
+}
+
 /// True when every component is finite.
 #[inline]
 pub(crate) fn finite6(v: &Vector6) -> bool {
@@ -307,6 +357,22 @@ mod tests {
         // Warm start converges to the same value.
         let b = spectral_norm(&g, &mut warm);
         assert!((b - smax).abs() < 1e-6 * smax);
+    }
+
+    /// The pair solver agrees with nalgebra's LU and flags a singular matrix.
+    #[test]
+    fn solve6_pair_matches_lu() {
+        let g = Matrix6::from_fn(|i, j| {
+            ((i * 5 + j * 11) % 7) as f64 * 0.01 - 0.02 + if i == j { 0.05 } else { 0.0 }
+        });
+        let b1 = Vector6::new(1.0, -2.0, 3.0, 0.5, -0.25, 4.0);
+        let b2 = Vector6::repeat(0.3);
+        let (x1, x2) = solve6_pair(&g, &b1, &b2).unwrap();
+        let lu = g.lu();
+        assert!((x1 - lu.solve(&b1).unwrap()).norm() < 1e-9 * x1.norm());
+        assert!((x2 - lu.solve(&b2).unwrap()).norm() < 1e-9 * x2.norm());
+        assert!((g * x1 - b1).norm() < 1e-10);
+        assert!(solve6_pair(&Matrix6::zeros(), &b1, &b2).is_none());
     }
 
     #[test]

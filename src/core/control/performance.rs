@@ -168,14 +168,21 @@ impl PerformanceFunction {
             rho_dot: Vector6::zeros(),
             rho_ddot: Vector6::zeros(),
         };
+        // (1 - t/Tp)^mu is common to all channels: one powf, the lower powers by division.
+        let r = 1.0 - tau / self.tp;
+        let (r_mu, r_mu1, r_mu2) = if tau < self.tp {
+            let rm = r.powf(mu);
+            (rm, rm / r, rm / (r * r))
+        } else {
+            (0.0, 0.0, 0.0)
+        };
         for k in 0..6 {
             let rinf = self.params.rho_inf[k];
             let d = self.rho0[k] - rinf;
             if tau < self.tp {
-                let r = 1.0 - tau / self.tp;
-                v.rho[k] = d * r.powf(mu) + rinf;
-                v.rho_dot[k] = -mu / self.tp * d * r.powf(mu - 1.0);
-                v.rho_ddot[k] = mu * (mu - 1.0) / (self.tp * self.tp) * d * r.powf(mu - 2.0);
+                v.rho[k] = d * r_mu + rinf;
+                v.rho_dot[k] = -mu / self.tp * d * r_mu1;
+                v.rho_ddot[k] = mu * (mu - 1.0) / (self.tp * self.tp) * d * r_mu2;
             } else {
                 v.rho[k] = rinf;
             }

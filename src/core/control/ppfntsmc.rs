@@ -31,10 +31,10 @@ use super::performance::{PerformanceFunction, PerformanceParams, channel_transfo
 use super::trigger::{EventTrigger, TriggerInputs, TriggerParams};
 use super::{
     ControlDiagnostics, ControlOutput, Controller, FollowerSignals, check_signals, finite6,
-    saturate, spectral_norm,
+    saturate, solve6_pair, spectral_norm,
 };
 use crate::core::error::SimError;
-use crate::core::math::{Vector6, sig, sign};
+use crate::core::math::{Vector6, pow_abs, sign};
 use serde::{Deserialize, Serialize};
 
 /// Gains of the PPFNTSMC (paper sec. 4.1; MODEL §5) and its parts.
@@ -191,16 +191,28 @@ pub struct SurfaceTerms {
 /// Evaluates the surface and the law for one channel.
 pub fn surface_law(p: &PpfntsmcParams, eps1: f64, eps2: f64) -> SurfaceTerms {
     let c = p.a2s / (2.0 * p.a2s - 1.0);
-    let r = (2.0 * p.a2s - 1.0) / p.a2s;
-    let se = sig(eps1, p.a1s);
+    // Powers are shared: |eps1|^(a1s-1) gives sig^a1s(eps1); |iota|^(1/a2s) gives
+    // |iota|^(1-1/a2s) = |iota| / |iota|^(1/a2s) and |iota|^((2a2s-1)/a2s).
+    let m1 = eps1.abs();
+    let e1_pow = pow_abs(m1, p.a1s - 1.0); // |eps1|^(a1s-1)
+    let se = eps1 * e1_pow; // sig^a1s(eps1)
     let iota = eps2 + p.k1 * se;
-    let s = se + p.k2 * c * sig(iota, r);
-    let gamma = p.k2 * iota.abs().powf(1.0 - 1.0 / p.a2s);
-    let lambda = sig(iota, 1.0 / p.a2s) / (p.k1 * p.k2) + c * iota;
-    let reach = -p.gamma1 * sig(s, p.p)
-        - p.gamma2 * sig(s, p.q)
-        - p.delta * (p.sigma1 * eps1.abs() + p.sigma2 * eps2.abs()) * sign(s);
-    let eps2_dot_des = reach - p.k1 * p.a1s * eps1.abs().powf(p.a1s - 1.0) * (eps2 + lambda);
+    let mi = iota.abs();
+    let i_root = pow_abs(mi, 1.0 / p.a2s); // |iota|^(1/a2s)
+    let i_gam = if mi > 0.0 { mi / i_root } else { 0.0 }; // |iota|^(1-1/a2s)
+    let s = se + p.k2 * c * iota * i_gam; // iota |iota|^(1-1/a2s) = sig^((2a2s-1)/a2s)(iota)
+    let gamma = p.k2 * i_gam;
+    let lambda = i_root.copysign(iota) / (p.k1 * p.k2) + c * iota;
+    let ms = s.abs();
+    let reach = if ms > 0.0 {
+        (-p.gamma1 * pow_abs(ms, p.p)
+            - p.gamma2 * pow_abs(ms, p.q)
+            - p.delta * (p.sigma1 * m1 + p.sigma2 * eps2.abs()))
+            * sign(s)
+    } else {
+        0.0
+    };
+    let eps2_dot_des = reach - p.k1 * p.a1s * e1_pow * (eps2 + lambda);
     SurfaceTerms {
         iota,
         s,
@@ -313,20 +325,16 @@ impl Controller for Ppfntsmc {
 
         // G u = (z2_dot_des + x2_dot_p)/a_id - F - Dl_hat + B^-1 k_vs vs / a_id
         let a_id = sg.a_id;
-        let lu = sg.g.lu();
         let rhs12 = (z2_dot_des + sg.parent_accel) / a_id - sg.f - sg.dl_hat;
         let rhs3 = if self.aux.mode() == AuxMode::Off {
             Vector6::zeros()
         } else {
             (vs * self.p.aux.k_vs).component_div(&b) / a_id
         };
-        let (u12, u3) = match (lu.solve(&rhs12), lu.solve(&rhs3)) {
-            (Some(a), Some(c)) => (a, c),
-            _ => {
-                return Err(SimError::Diverged(format!(
-                    "ppfntsmc: nominal G(x1) is singular at t = {t}"
-                )));
-            }
+        let Some((u12, u3)) = solve6_pair(&sg.g, &rhs12, &rhs3) else {
+            return Err(SimError::Diverged(format!(
+                "ppfntsmc: nominal G(x1) is singular at t = {t}"
+            )));
         };
         let u = u12 + u3;
         if !finite6(&u) {
