@@ -99,25 +99,28 @@ impl<'a> Problem<'a> {
         }
         let transposed = rows > cols;
         let sign = if maximize { -1.0 } else { 1.0 };
-        // One pass validates and converts, noting which rows and columns have an allowed cell.
+        // One tight pass per row converts it; validity is accumulated and only a row that
+        // fails is searched again for the entry to report.
         let mut c = Vec::with_capacity(rows * cols);
-        let mut row_allowed = vec![false; rows];
-        let mut col_allowed = vec![false; cols];
         for (i, row) in cost.iter().enumerate() {
-            for (j, entry) in row.iter().enumerate() {
-                c.push(match *entry {
-                    // One comparison accepts every ordinary cost (it fails for NaN and ±inf).
-                    Some(x) if x.abs() <= MAX_MAGNITUDE => {
-                        row_allowed[i] = true;
-                        col_allowed[j] = true;
-                        sign * x
-                    }
-                    Some(x) => {
-                        let message = check_value(x, "cost", false).err().unwrap_or_default();
-                        return Err(SimError::invalid(format!("cost[{i}][{j}]"), message));
-                    }
-                    None => f64::INFINITY,
-                });
+            let mut ok = true;
+            c.extend(row.iter().map(|entry| match *entry {
+                // One comparison accepts every ordinary cost (it fails for NaN and ±inf).
+                Some(x) => {
+                    ok &= x.abs() <= MAX_MAGNITUDE;
+                    sign * x
+                }
+                None => f64::INFINITY,
+            }));
+            if !ok {
+                let (j, message) = row
+                    .iter()
+                    .enumerate()
+                    .find_map(|(j, e)| {
+                        e.and_then(|x| check_value(x, "cost", false).err().map(|m| (j, m)))
+                    })
+                    .unwrap_or_default();
+                return Err(SimError::invalid(format!("cost[{i}][{j}]"), message));
             }
         }
         let (n, m, c) = if transposed {
@@ -133,24 +136,30 @@ impl<'a> Problem<'a> {
             c,
         };
         // Every line of the smaller side needs an allowed cell, and in a square problem
-        // every line of both; saying so up front is the plainest message for that case.
+        // every line of both; saying so up front is the plainest message for that case
+        // (and column reduction needs a finite minimum in every column).
         let (line, other) = problem.names();
-        let (small, large) = if transposed {
-            (&col_allowed, &row_allowed)
-        } else {
-            (&row_allowed, &col_allowed)
-        };
-        if let Some(r) = small.iter().position(|&ok| !ok) {
+        let internal_rows = problem.c.chunks_exact(m);
+        if let Some(r) = internal_rows
+            .clone()
+            .position(|r| r.iter().all(|x| x.is_infinite()))
+        {
             return Err(SimError::Infeasible(format!(
                 "no complete assignment exists: {line} {r} has no allowed {other} (every entry is null)"
             )));
         }
-        if n == m
-            && let Some(k) = large.iter().position(|&ok| !ok)
-        {
-            return Err(SimError::Infeasible(format!(
-                "no complete assignment exists: {other} {k} has no allowed {line} (every entry is null)"
-            )));
+        if n == m {
+            let mut allowed = vec![false; m];
+            for r in internal_rows {
+                for (ok, &x) in allowed.iter_mut().zip(r) {
+                    *ok |= x < f64::INFINITY;
+                }
+            }
+            if let Some(k) = allowed.iter().position(|&ok| !ok) {
+                return Err(SimError::Infeasible(format!(
+                    "no complete assignment exists: {other} {k} has no allowed {line} (every entry is null)"
+                )));
+            }
         }
         Ok(problem)
     }
