@@ -5,7 +5,11 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(name = "auvswarm", version, about = "AUV swarm formation-control simulator")]
+#[command(
+    name = "auvswarm",
+    version,
+    about = "AUV swarm formation-control simulator"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
