@@ -4,6 +4,7 @@
 //! `core` holds the deterministic science (plant, observer, controllers, graph
 //! algorithms, engine); `cli` the headless command line on top of it.
 
+pub mod algorithms;
 pub mod api;
 pub mod cli;
 pub mod config;
