@@ -20,6 +20,11 @@ servers:
   - url: http://127.0.0.1:8080
 security:
   - bearerAuth: []
+# Which schema each JSON file in api/examples/ must validate against, by file-name
+# pattern; a test checks every example file matches one pattern and validates.
+x-example-files:
+  "prim-*.json": "#/components/schemas/PrimRequest"
+  "hungarian-*.json": "#/components/schemas/HungarianRequest"
 paths:
   /healthz:
     get:
@@ -95,6 +100,104 @@ paths:
                 type: object
                 required: [openapi, info, paths]
         "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/algorithms/prim:
+    post:
+      operationId: prim
+      summary: Minimum spanning tree (Prim)
+      description: |
+        The same request and response as `auvswarm prim`. Give exactly one of `cost` (a
+        dense symmetric matrix; `null` = no link) or `positions` (3-D points; the weight is
+        the Euclidean distance, computed on the fly). The tree is rooted at `root`
+        (default 0); ties go to the lowest index. Matrices over `max_matrix_dim` (default
+        2000) rows or columns, or more than `max_points` (default 10000) positions, are
+        refused with 413 `matrix_too_large`; bodies over 64 MiB with 413 `payload_too_large`.
+      tags: [algorithms]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/PrimRequest"
+            examples:
+              paper_comm_loss:
+                summary: The paper's leader + AUV-2..5 after AUV-1 loses communication (total 19).
+                value:
+                  cost:
+                    - [0, 5, 8.54400374531753, 8.54400374531753, 12]
+                    - [5, 0, 4, 7.211102550927978, 8.54400374531753]
+                    - [8.54400374531753, 4, 0, 6, 5]
+                    - [8.54400374531753, 7.211102550927978, 6, 0, 5]
+                    - [12, 8.54400374531753, 5, 5, 0]
+              positions:
+                summary: Three points on a line.
+                value:
+                  positions: [[0, 0, 0], [3, 4, 0], [6, 8, 0]]
+                  root: 0
+      responses:
+        "200":
+          description: The tree.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/PrimResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/algorithms/hungarian:
+    post:
+      operationId: hungarian
+      summary: Minimum-cost assignment (Hungarian)
+      description: |
+        The same request and response as `auvswarm hungarian`. Exact assignment for an n x m
+        cost matrix (square or rectangular: min(n, m) pairs), `null` = forbidden pair,
+        optional `maximize`. No complete assignment avoiding forbidden pairs is 422
+        `infeasible`; a non-finite or ragged matrix is 422 `invalid_input`. Size limits as
+        for Prim.
+      tags: [algorithms]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/HungarianRequest"
+            examples:
+              paper:
+                summary: The paper's reassignment of AUV-2..5 to the new slots (cost 13).
+                value:
+                  cost:
+                    - [0, 3, 6, 5]
+                    - [4, 5, 7.211102550927978, 3]
+                    - [7.211102550927978, 5, 4, 3]
+                    - [8.54400374531753, 8, 8.54400374531753, 4]
+                  maximize: false
+      responses:
+        "200":
+          description: The assignment.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/HungarianResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"

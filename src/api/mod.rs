@@ -2,6 +2,7 @@
 //! envelope, the JSON extractor, metrics and handlers. Never touches a simulation
 //! directly; sessions are reached through their handles.
 
+pub mod algorithms;
 pub mod error;
 pub mod extract;
 pub mod metrics;

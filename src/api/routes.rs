@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{middleware, ops};
+use super::{algorithms, middleware, ops};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -86,12 +86,26 @@ where
 
 fn table() -> Vec<Route> {
     use Access::{Public, Token};
-    use BodyLimit::Default;
+    use BodyLimit::{Default, Matrix};
     vec![
         route(Method::GET, "/healthz", Public, Default, ops::healthz),
         route(Method::GET, "/readyz", Public, Default, ops::readyz),
         route(Method::GET, "/metrics", Token, Default, ops::metrics),
         route(Method::GET, "/openapi.yaml", Token, Default, ops::openapi),
+        route(
+            Method::POST,
+            "/v1/algorithms/prim",
+            Token,
+            Matrix,
+            algorithms::prim,
+        ),
+        route(
+            Method::POST,
+            "/v1/algorithms/hungarian",
+            Token,
+            Matrix,
+            algorithms::hungarian,
+        ),
     ]
 }
 
@@ -214,7 +228,9 @@ fn cors_layer(config: &Config) -> Option<CorsLayer> {
 mod tests {
     //! Router tests without a socket (`oneshot`); the real-server tests are in `tests/api`.
 
-    use axum::body::Body;
+    use std::convert::Infallible;
+
+    use axum::body::{Body, Bytes};
     use axum::http::Request;
     use http_body_util::BodyExt;
     use tower::ServiceExt;
@@ -233,6 +249,39 @@ mod tests {
 
     fn app(config: Config) -> Router {
         router(AppState::new(config))
+    }
+
+    #[tokio::test]
+    async fn a_streamed_body_over_the_limit_is_413_even_without_content_length() {
+        // No content-length: the limit can only be found while reading, in the extractor.
+        let chunks = (0..64).map(|_| Ok::<_, Infallible>(Bytes::from_static(&[b' '; 64])));
+        let req = Request::post("/v1/algorithms/hungarian")
+            .header("content-type", "application/json")
+            .body(Body::from_stream(futures_util::stream::iter(chunks)))
+            .unwrap();
+        let config = Config {
+            max_matrix_body_bytes: 1024,
+            ..Config::default()
+        };
+        let (status, body) = call(app(config), req).await;
+        assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE);
+        assert_eq!(body["error"]["code"], "payload_too_large");
+    }
+
+    #[tokio::test]
+    async fn a_declared_length_over_the_limit_is_refused_before_reading() {
+        let req = Request::post("/v1/algorithms/prim")
+            .header("content-type", "application/json")
+            .header("content-length", "4096")
+            .body(Body::from(vec![b' '; 4096]))
+            .unwrap();
+        let config = Config {
+            max_matrix_body_bytes: 1024,
+            ..Config::default()
+        };
+        let (status, body) = call(app(config), req).await;
+        assert_eq!(status, StatusCode::PAYLOAD_TOO_LARGE);
+        assert_eq!(body["error"]["code"], "payload_too_large");
     }
 
     #[tokio::test]

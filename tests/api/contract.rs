@@ -118,6 +118,52 @@ fn assert_valid(v: &jsonschema::Validator, instance: &Value, what: &str) {
 }
 
 #[test]
+fn the_validator_rejects_what_the_server_rejects() {
+    // Guard against a vacuous validator: unknown fields and wrong shapes must fail.
+    let spec = spec();
+    let v = validator(&spec, "#/components/schemas/HungarianRequest");
+    assert!(v.is_valid(&json!({"cost": [[1, null]], "maximize": true})));
+    assert!(!v.is_valid(&json!({"cost": [[1]], "maximise": true})));
+    assert!(!v.is_valid(&json!({"cost": [["x"]]})));
+    assert!(!v.is_valid(&json!({})));
+    let v = validator(&spec, "#/components/schemas/PrimRequest");
+    assert!(!v.is_valid(&json!({"positions": [[0, 0]]})));
+}
+
+#[test]
+fn every_example_file_validates_against_its_schema() {
+    let spec = spec();
+    let patterns: Vec<(String, String)> = spec["x-example-files"]
+        .as_object()
+        .expect("x-example-files maps file patterns to schemas")
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_str().unwrap().to_owned()))
+        .collect();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/api/examples");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if !name.ends_with(".json") {
+            continue;
+        }
+        let matching: Vec<&(String, String)> = patterns
+            .iter()
+            .filter(|(p, _)| glob_match(p, &name))
+            .collect();
+        assert_eq!(
+            matching.len(),
+            1,
+            "{name} must match exactly one x-example-files pattern"
+        );
+        let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
+        let instance: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_valid(&validator(&spec, &matching[0].1), &instance, &name);
+        checked += 1;
+    }
+    assert!(checked > 0, "no example files in {dir}");
+}
+
+#[test]
 fn inline_request_examples_validate_against_their_operation_schema() {
     let spec = spec();
     for (method, path, op) in operations(&spec) {
@@ -136,4 +182,24 @@ fn inline_request_examples_validate_against_their_operation_schema() {
             );
         }
     }
+}
+
+/// `*` matches any run of characters; nothing else is special.
+fn glob_match(pattern: &str, name: &str) -> bool {
+    match pattern.split_once('*') {
+        None => pattern == name,
+        Some((prefix, rest)) => {
+            let Some(tail) = name.strip_prefix(prefix) else {
+                return false;
+            };
+            (0..=tail.len()).any(|i| tail.is_char_boundary(i) && glob_match(rest, &tail[i..]))
+        }
+    }
+}
+
+#[test]
+fn glob() {
+    assert!(glob_match("prim-*.json", "prim-paper.json"));
+    assert!(!glob_match("prim-*.json", "hungarian-paper.json"));
+    assert!(glob_match("*", ""));
 }

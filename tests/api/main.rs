@@ -3,7 +3,9 @@
 
 mod helpers;
 
+mod algorithms;
 mod auth;
 mod contract;
+mod errors;
 mod ops;
 mod shutdown;

@@ -4,10 +4,10 @@
 use std::time::{Duration, Instant};
 
 use auvswarm::config::Config;
-use tokio::io::AsyncWriteExt;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
-use crate::helpers::{assert_error, spawn_app, spawn_with};
+use crate::helpers::{WAIT, assert_error, spawn_app, spawn_with};
 
 #[tokio::test]
 async fn shutdown_returns_and_the_port_closes() {
@@ -42,6 +42,34 @@ async fn readiness_is_off_during_the_drain_pause() {
         200,
         "still alive while draining"
     );
+    app.join().await.unwrap();
+}
+
+#[tokio::test]
+async fn an_in_flight_request_is_answered() {
+    let mut app = spawn_app().await;
+    let body = br#"{"cost": [[2.0]]}"#;
+    let mut stream = TcpStream::connect(app.addr).await.unwrap();
+    let head = format!(
+        "POST /v1/algorithms/hungarian HTTP/1.1\r\nhost: {}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n",
+        app.addr,
+        body.len()
+    );
+    stream.write_all(head.as_bytes()).await.unwrap();
+    stream.write_all(&body[..5]).await.unwrap();
+    // Give the server time to start on the request before shutdown begins.
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    app.trigger_shutdown();
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    stream.write_all(&body[5..]).await.unwrap();
+    let mut answer = Vec::new();
+    tokio::time::timeout(WAIT, stream.read_to_end(&mut answer))
+        .await
+        .expect("answer within the bound")
+        .unwrap();
+    let answer = String::from_utf8_lossy(&answer);
+    assert!(answer.starts_with("HTTP/1.1 200"), "{answer}");
+    assert!(answer.contains(r#""assignment":[0]"#), "{answer}");
     app.join().await.unwrap();
 }
 
