@@ -15,8 +15,8 @@
 //!   fails for the rows it reached), so an infeasible problem is an error, never a hang.
 //! * All work arrays are allocated once per solve; an augmentation allocates nothing.
 //! * Deterministic: every scan runs in a fixed index order and every tie has a fixed rule
-//!   (the first minimum met; in a search, an unmatched column wins a tie because it ends
-//!   the search), so equal inputs give equal outputs.
+//!   (the lowest index; in a search an unmatched column wins a tie, as it ends the search),
+//!   so equal inputs give equal outputs.
 //!
 //! Cost O(n²m) in the worst case for n rows ≤ m columns, far less on typical inputs.
 
@@ -249,16 +249,23 @@ struct Lap<'a> {
     free: Vec<usize>,
     /// Rows reached by the current search, in the order reached.
     scanned_rows: Vec<usize>,
-    /// The search's per-column data lives in "slots": the column a slot holds, its dual, its
-    /// shortest-path label and its predecessor row. Unscanned columns occupy the first
-    /// slots; scanning one swaps it behind them. Slots start each search in column order,
-    /// so the hot loop reads every array, and the cost row, nearly sequentially.
-    slot_col: Vec<usize>,
-    /// Inverse of `slot_col`: the slot holding each column.
-    slot_of: Vec<usize>,
-    slot_v: Vec<f64>,
-    slot_label: Vec<f64>,
-    slot_pred: Vec<usize>,
+    /// Search state, indexed by column and rewritten by every scanned row: the search
+    /// reads `label`/`pred` and writes `label_next`/`pred_next`, then swaps them, so every
+    /// store is unconditional and the pass vectorises. Predecessor rows are kept as `f64`
+    /// (exact below 2⁵³) so the whole pass is floating-point arithmetic.
+    label: Vec<f64>,
+    pred: Vec<f64>,
+    label_next: Vec<f64>,
+    pred_next: Vec<f64>,
+    /// Column duals as the search sees them: `-∞` once a column is scanned, which makes
+    /// every later offer to it `+∞`, so no mask is needed to skip it.
+    search_v: Vec<f64>,
+    /// Final label of each scanned column (its shortest-path distance).
+    dist: Vec<f64>,
+    /// Columns scanned by the current search, in order.
+    scanned_cols: Vec<usize>,
+    /// `j`, plus [`MATCHED`] once column `j` is matched: the tie order of the search.
+    tie_key: Vec<f64>,
 }
 
 /// Augmenting row reduction steps allowed per row of a pass before displaced rows stop
@@ -279,11 +286,14 @@ impl<'a> Lap<'a> {
             row4col: vec![NONE; m],
             free: Vec::with_capacity(n),
             scanned_rows: Vec::with_capacity(n),
-            slot_col: vec![0; m],
-            slot_of: vec![0; m],
-            slot_v: vec![0.0; m],
-            slot_label: vec![0.0; m],
-            slot_pred: vec![NONE; m],
+            label: vec![f64::INFINITY; m],
+            pred: vec![0.0; m],
+            label_next: vec![f64::INFINITY; m],
+            pred_next: vec![0.0; m],
+            search_v: vec![0.0; m],
+            dist: vec![0.0; m],
+            scanned_cols: Vec::with_capacity(m),
+            tie_key: vec![0.0; m],
         }
     }
 
@@ -309,6 +319,14 @@ impl<'a> Lap<'a> {
             if j != NONE {
                 self.u[i] = self.row(i)[j] - self.v[j];
             }
+        }
+        for (j, key) in self.tie_key.iter_mut().enumerate() {
+            let offset = if self.row4col[j] == NONE {
+                0.0
+            } else {
+                MATCHED
+            };
+            *key = j as f64 + offset;
         }
         let free = std::mem::take(&mut self.free);
         for &row in &free {
@@ -422,65 +440,36 @@ impl<'a> Lap<'a> {
         self.free = next;
     }
 
-    /// Swaps the contents of two search slots, keeping `slot_of` the inverse of `slot_col`.
-    #[inline]
-    fn swap_slots(&mut self, a: usize, b: usize) {
-        self.slot_col.swap(a, b);
-        self.slot_v.swap(a, b);
-        self.slot_label.swap(a, b);
-        self.slot_pred.swap(a, b);
-        self.slot_of[self.slot_col[a]] = a;
-        self.slot_of[self.slot_col[b]] = b;
-    }
-
     /// Finds a shortest augmenting path from free row `cur` and flips it (Crouse 2016, alg. 1).
+    ///
+    /// Each scanned row is relaxed against every column in index order: the cost row is
+    /// then read sequentially and the pass vectorises. Scanned columns need no skipping
+    /// (see `search_v`); in the typical search only a few percent of the columns are
+    /// scanned, so visiting them anyway costs little.
     fn augment(&mut self, cur: usize) -> Result<(), Conflict> {
-        let m = self.m;
-        for (k, (col, of)) in self.slot_col.iter_mut().zip(&mut self.slot_of).enumerate() {
-            (*col, *of) = (k, k);
-        }
-        self.slot_v.copy_from_slice(&self.v);
-        self.slot_label.fill(f64::INFINITY);
+        self.label.fill(f64::INFINITY);
+        self.search_v.copy_from_slice(&self.v);
         self.scanned_rows.clear();
+        self.scanned_cols.clear();
         self.u[cur] = 0.0;
-        let mut num_remaining = m;
         let mut min_val = 0.0;
         let mut i = cur;
         let sink = loop {
             self.scanned_rows.push(i);
-            let row = self.row(i);
-            let base = min_val - self.u[i];
-            let mut lowest = f64::INFINITY;
-            let mut index = NONE;
-            let unscanned = self.slot_col[..num_remaining]
-                .iter()
-                .zip(&self.slot_v[..num_remaining])
-                .zip(&mut self.slot_label[..num_remaining])
-                .zip(&mut self.slot_pred[..num_remaining]);
-            for (k, (((&j, &vj), label), pred)) in unscanned.enumerate() {
-                let r = base + row[j] - vj;
-                // Branch-free relaxation: whether `r` improves the label is unpredictable.
-                let improve = ((r < *label) as usize).wrapping_neg();
-                *pred = (*pred & !improve) | (i & improve);
-                let s = r.min(*label);
-                *label = s;
-                // Among equal labels prefer an unmatched column: it ends the search.
-                if s <= lowest && (s < lowest || self.row4col[j] == NONE) {
-                    lowest = s;
-                    index = k;
-                }
-            }
+            let lowest = self.relax_row(i, min_val);
             if lowest == f64::INFINITY {
                 // Every column the reached rows may use is matched to one of them.
                 return Err(Conflict {
                     rows: self.scanned_rows.clone(),
-                    cols: self.slot_col[num_remaining..].to_vec(),
+                    cols: self.scanned_cols.clone(),
                 });
             }
             min_val = lowest;
-            num_remaining -= 1;
-            self.swap_slots(index, num_remaining);
-            let j = self.slot_col[num_remaining];
+            let j = self.cheapest_column(lowest);
+            self.dist[j] = lowest;
+            self.label[j] = f64::INFINITY;
+            self.search_v[j] = f64::NEG_INFINITY;
+            self.scanned_cols.push(j);
             if self.row4col[j] == NONE {
                 break j;
             }
@@ -490,14 +479,16 @@ impl<'a> Lap<'a> {
         // the new path tight. Unscanned columns keep their duals.
         self.u[cur] += min_val;
         for &r in &self.scanned_rows[1..] {
-            self.u[r] += min_val - self.slot_label[self.slot_of[self.col4row[r]]];
+            self.u[r] += min_val - self.dist[self.col4row[r]];
         }
-        for k in num_remaining..m {
-            self.v[self.slot_col[k]] = self.slot_v[k] - (min_val - self.slot_label[k]);
+        for &j in &self.scanned_cols {
+            self.v[j] -= min_val - self.dist[j];
         }
+        // The sink is the only column that becomes matched.
+        self.tie_key[sink] = sink as f64 + MATCHED;
         let mut j = sink;
         loop {
-            let r = self.slot_pred[self.slot_of[j]];
+            let r = self.pred[j] as usize;
             self.row4col[j] = r;
             std::mem::swap(&mut self.col4row[r], &mut j);
             if r == cur {
@@ -506,6 +497,128 @@ impl<'a> Lap<'a> {
         }
         Ok(())
     }
+
+    /// Offers row `i`, reached at distance `min_val`, to every unscanned column; returns the
+    /// smallest label left.
+    ///
+    /// Two passes over fixed-size chunks made only of arithmetic and selects, so that both
+    /// vectorise (fused, the compiler falls back to branches): the relaxation, then the
+    /// minimum label with one accumulator per lane.
+    fn relax_row(&mut self, i: usize, min_val: f64) -> f64 {
+        let m = self.m;
+        relax_pass(
+            min_val - self.u[i],
+            i as f64,
+            self.row(i),
+            &self.search_v[..m],
+            &self.label[..m],
+            &self.pred[..m],
+            &mut self.label_next[..m],
+            &mut self.pred_next[..m],
+        );
+        std::mem::swap(&mut self.label, &mut self.label_next);
+        std::mem::swap(&mut self.pred, &mut self.pred_next);
+        let (label, label_tail) = self.label[..m].as_chunks::<LANES>();
+        let mut lowest = [f64::INFINITY; LANES];
+        for l4 in label {
+            for lane in 0..LANES {
+                lowest[lane] = smaller(l4[lane], lowest[lane]);
+            }
+        }
+        for &l in label_tail {
+            lowest[0] = smaller(l, lowest[0]);
+        }
+        lowest.iter().fold(f64::INFINITY, |a, &b| smaller(a, b))
+    }
+
+    /// The column to scan next among those labelled `lowest`: the first unmatched one if
+    /// any (it ends the search), else the first. One vectorised pass: the minimum of
+    /// `tie_key` over the columns holding `lowest`.
+    fn cheapest_column(&self, lowest: f64) -> usize {
+        let m = self.m;
+        let (label, label_tail) = self.label[..m].as_chunks::<LANES>();
+        let (key, key_tail) = self.tie_key[..m].as_chunks::<LANES>();
+        let mut best = [f64::INFINITY; LANES];
+        for (l4, k4) in label.iter().zip(key) {
+            for lane in 0..LANES {
+                let candidate = if l4[lane] == lowest {
+                    k4[lane]
+                } else {
+                    f64::INFINITY
+                };
+                best[lane] = smaller(candidate, best[lane]);
+            }
+        }
+        for (&l, &k) in label_tail.iter().zip(key_tail) {
+            let candidate = if l == lowest { k } else { f64::INFINITY };
+            best[0] = smaller(candidate, best[0]);
+        }
+        let best = best.iter().fold(f64::INFINITY, |a, &b| smaller(a, b));
+        let index = if best >= MATCHED {
+            best - MATCHED
+        } else {
+            best
+        };
+        index as usize
+    }
+}
+
+/// One row's relaxation: `label_next[j] = min(label[j], base + cost[j] - v[j])`, with the
+/// predecessor `pred_next[j]` set to `row` where the new value wins.
+///
+/// A free function so that its slices are distinct arguments the compiler knows cannot
+/// overlap (as a method on the solver it could not tell, and kept the loop scalar); kept
+/// out of line because inlined it measured slower. The predecessor update is arithmetic,
+/// `p + (row - p)·[improves]` (exact on small integers), since a select there compiles to
+/// a branch that blocks vectorisation.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn relax_pass(
+    base: f64,
+    row: f64,
+    cost: &[f64],
+    v: &[f64],
+    label: &[f64],
+    pred: &[f64],
+    label_next: &mut [f64],
+    pred_next: &mut [f64],
+) {
+    let (cost, cost_tail) = cost.as_chunks::<LANES>();
+    let (v, v_tail) = v.as_chunks::<LANES>();
+    let (label, label_tail) = label.as_chunks::<LANES>();
+    let (pred, pred_tail) = pred.as_chunks::<LANES>();
+    let (label_next, label_next_tail) = label_next.as_chunks_mut::<LANES>();
+    let (pred_next, pred_next_tail) = pred_next.as_chunks_mut::<LANES>();
+    let inputs = cost.iter().zip(v).zip(label).zip(pred);
+    let outputs = label_next.iter_mut().zip(pred_next.iter_mut());
+    for ((((c4, v4), l4), p4), (ln, pn)) in inputs.zip(outputs) {
+        for lane in 0..LANES {
+            let r = base + c4[lane] - v4[lane];
+            let better = f64::from(u8::from(r < l4[lane]));
+            pn[lane] = p4[lane] + (row - p4[lane]) * better;
+            ln[lane] = smaller(r, l4[lane]);
+        }
+    }
+    let inputs = cost_tail.iter().zip(v_tail).zip(label_tail).zip(pred_tail);
+    let outputs = label_next_tail.iter_mut().zip(pred_next_tail.iter_mut());
+    for ((((&c, &vj), &l0), &p0), (ln, pn)) in inputs.zip(outputs) {
+        let r = base + c - vj;
+        *pn = if r < l0 { row } else { p0 };
+        *ln = smaller(r, l0);
+    }
+}
+
+/// Chunk width of the vectorised search passes (two SSE2 registers of `f64`).
+const LANES: usize = 4;
+
+/// Added to a matched column's `tie_key` so that unmatched columns win ties (exact: both
+/// the offset and any column index are far below 2⁵³).
+const MATCHED: f64 = (1u64 << 40) as f64;
+
+/// `min` for NaN-free inputs, as one instruction (`f64::min` also handles NaN).
+#[inline(always)]
+fn smaller(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
 }
 
 #[cfg(test)]
