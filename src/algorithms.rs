@@ -2,7 +2,8 @@
 //! command line and the HTTP endpoints, plus the solver timing they report.
 //!
 //! This module sits above `core`: it owns the wall clock (`solve_ms`, the time of the
-//! algorithm alone, with parsing and validation excluded), the size limits a service needs,
+//! algorithm alone: parsing, validation and the Hungarian's copy of the input into its
+//! solver layout are excluded, so users can compare solvers), the size limits a service needs,
 //! and the mapping of JSON parse errors to [`SimError::Invalid`] with a location.
 
 use std::time::Instant;
@@ -56,7 +57,7 @@ pub struct PrimResponse {
     pub edges: Vec<EdgeDto>,
     /// Sum of the edge weights.
     pub total: f64,
-    /// Wall time of the algorithm alone, ms.
+    /// Wall time of the algorithm alone (parsing and validation excluded), ms.
     pub solve_ms: f64,
 }
 
@@ -78,7 +79,8 @@ pub struct HungarianResponse {
     pub assignment: Vec<Option<usize>>,
     /// Sum of the assigned costs.
     pub total: f64,
-    /// Wall time of the algorithm alone, ms.
+    /// Wall time of the algorithm alone (parsing, validation and the copy into the
+    /// solver's layout excluded), ms.
     pub solve_ms: f64,
 }
 

@@ -207,7 +207,7 @@ fn cli_bad_input_says_what_and_where() {
         (
             "prim",
             r#"{"cost": [[0, 1], [1, 0]], "root": 2}"#,
-            "error: root: 2 is out of range: the matrix has 2 vertices",
+            "error: root: 2 is out of range for 2 vertices",
         ),
         (
             "prim",

@@ -384,13 +384,13 @@ fn bad_weights_name_the_entry() {
 fn root_out_of_range() {
     assert_eq!(
         invalid_matrix(&full(5), 7),
-        pair("root", "7 is out of range: the matrix has 5 vertices")
+        pair("root", "7 is out of range for 5 vertices")
     );
     match prim_positions(&[[0.0; 3]], 1) {
         Err(SimError::Invalid { field, message }) => {
             assert_eq!(
                 (field.as_str(), message.as_str()),
-                ("root", "1 is out of range: there are 1 vertex")
+                ("root", "1 is out of range for 1 vertex")
             );
         }
         other => panic!("{other:?}"),

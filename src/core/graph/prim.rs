@@ -77,7 +77,7 @@ pub(crate) fn validate_matrix(cost: &[Vec<Option<f64>>], root: usize) -> Result<
             SimError::invalid("cost", format!("row {i} has {m} entries, expected {n}"))
         });
     }
-    check_root(root, n, "the matrix has")?;
+    check_root(root, n)?;
     for (i, row) in cost.iter().enumerate() {
         for (j, entry) in row.iter().enumerate() {
             if let Some(w) = *entry
@@ -136,7 +136,7 @@ pub(crate) fn validate_positions(positions: &[[f64; 3]], root: usize) -> Result<
             "no positions (give one [x, y, z] per vertex)",
         ));
     }
-    check_root(root, positions.len(), "there are")?;
+    check_root(root, positions.len())?;
     for (i, point) in positions.iter().enumerate() {
         for (k, &x) in point.iter().enumerate() {
             check_value(x, "coordinate", false)
@@ -163,12 +163,12 @@ pub(crate) fn prim_positions_unchecked(
     grow(positions.len(), root, PointFrontier::new(positions, root))
 }
 
-fn check_root(root: usize, n: usize, have: &str) -> Result<(), SimError> {
+fn check_root(root: usize, n: usize) -> Result<(), SimError> {
     if root >= n {
-        let plural = if n == 1 { "vertex" } else { "vertices" };
+        let noun = if n == 1 { "vertex" } else { "vertices" };
         return Err(SimError::invalid(
             "root",
-            format!("{root} is out of range: {have} {n} {plural}"),
+            format!("{root} is out of range for {n} {noun}"),
         ));
     }
     Ok(())
