@@ -16,6 +16,12 @@ pub const DEFAULT_MAX_MATRIX_DIM: usize = 2000;
 /// Default largest number of points in a Prim request given by positions
 /// (O(n^2) distance evaluations but no n x n matrix, so it can exceed the matrix limit).
 pub const DEFAULT_MAX_POINTS: usize = 10_000;
+/// Default largest WebSocket message a client may send, bytes (client frames are small
+/// commands; a formation change with a few hundred slots fits).
+pub const DEFAULT_WS_MAX_MESSAGE_BYTES: usize = 64 << 10;
+/// Default bound on writing one frame to a WebSocket client, seconds; a client that does
+/// not read for that long is disconnected.
+pub const DEFAULT_WS_WRITE_TIMEOUT_SECS: f64 = 10.0;
 /// Default number of large algorithm solves that may run at once (one per core here).
 pub const DEFAULT_MAX_CONCURRENT_SOLVES: usize = 2;
 /// Default time budget of one HTTP request, seconds.
@@ -68,6 +74,14 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_MAX_POINTS", default_value_t = DEFAULT_MAX_POINTS)]
     pub max_points: usize,
 
+    /// Largest WebSocket message a client may send, bytes; larger ones close the socket (1008).
+    #[arg(long, env = "AUVSWARM_WS_MAX_MESSAGE_BYTES", default_value_t = DEFAULT_WS_MAX_MESSAGE_BYTES)]
+    pub ws_max_message_bytes: usize,
+
+    /// Bound on writing one frame to a WebSocket client, seconds; past it the client is dropped.
+    #[arg(long, env = "AUVSWARM_WS_WRITE_TIMEOUT_SECS", default_value_t = DEFAULT_WS_WRITE_TIMEOUT_SECS)]
+    pub ws_write_timeout_secs: f64,
+
     /// Large algorithm solves allowed to run at once; others wait (within the request timeout).
     #[arg(long, env = "AUVSWARM_MAX_CONCURRENT_SOLVES", default_value_t = DEFAULT_MAX_CONCURRENT_SOLVES)]
     pub max_concurrent_solves: usize,
@@ -101,6 +115,8 @@ impl Default for Config {
             max_matrix_body_bytes: DEFAULT_MAX_MATRIX_BODY_BYTES,
             max_matrix_dim: DEFAULT_MAX_MATRIX_DIM,
             max_points: DEFAULT_MAX_POINTS,
+            ws_max_message_bytes: DEFAULT_WS_MAX_MESSAGE_BYTES,
+            ws_write_timeout_secs: DEFAULT_WS_WRITE_TIMEOUT_SECS,
             max_concurrent_solves: DEFAULT_MAX_CONCURRENT_SOLVES,
             request_timeout_secs: DEFAULT_REQUEST_TIMEOUT_SECS,
             drain_secs: DEFAULT_DRAIN_SECS,
@@ -129,6 +145,11 @@ impl Config {
     /// Bound on the graceful shutdown.
     pub fn shutdown_timeout(&self) -> Duration {
         secs(self.shutdown_timeout_secs)
+    }
+
+    /// Bound on one WebSocket write (at least 10 ms, so a zero cannot drop every client).
+    pub fn ws_write_timeout(&self) -> Duration {
+        secs(self.ws_write_timeout_secs).max(Duration::from_millis(10))
     }
 }
 
@@ -179,6 +200,8 @@ mod tests {
         assert_eq!(parsed.max_matrix_body_bytes, default.max_matrix_body_bytes);
         assert_eq!(parsed.max_matrix_dim, default.max_matrix_dim);
         assert_eq!(parsed.max_points, default.max_points);
+        assert_eq!(parsed.ws_max_message_bytes, default.ws_max_message_bytes);
+        assert_eq!(parsed.ws_write_timeout_secs, default.ws_write_timeout_secs);
         assert_eq!(parsed.max_concurrent_solves, default.max_concurrent_solves);
         assert_eq!(parsed.request_timeout_secs, default.request_timeout_secs);
         assert_eq!(parsed.log_format, default.log_format);

@@ -27,7 +27,18 @@ pub async fn run<F>(listener: TcpListener, config: Config, shutdown: F) -> io::R
 where
     F: Future<Output = ()> + Send + 'static,
 {
-    let state = AppState::new(config);
+    run_with_state(listener, AppState::new(config), shutdown).await
+}
+
+/// As [`run`], over state the caller built (tests keep a clone to reach the sessions).
+pub async fn run_with_state<F>(
+    listener: TcpListener,
+    state: AppState,
+    shutdown: F,
+) -> io::Result<()>
+where
+    F: Future<Output = ()> + Send + 'static,
+{
     let app = api::router(state.clone());
     tracing::info!(server.addr = %listener.local_addr()?, "listening");
 

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::Duration;
 
 /// Upper bounds of the latency buckets, seconds (the `GET /state` goal is p99 <= 10 ms,
@@ -61,7 +62,21 @@ struct Inner {
 #[derive(Debug, Default)]
 pub struct Metrics {
     inner: Mutex<Inner>,
+    stream: StreamMetrics,
 }
+
+/// WebSocket stream counters: plain atomics, updated once per frame without a lock.
+#[derive(Debug, Default)]
+struct StreamMetrics {
+    clients: AtomicUsize,
+    frames_sent: AtomicU64,
+    /// Indexed like [`LAGGED_KINDS`].
+    lagged: [AtomicU64; 3],
+}
+
+/// What a lagged frame was: a state frame skipped because the client was still being
+/// written to, an event the broadcast overran, a trigger record the session's log dropped.
+pub const LAGGED_KINDS: [&str; 3] = ["state", "events", "triggers"];
 
 /// Gauges that live elsewhere and are read at scrape time.
 #[derive(Debug, Clone, Copy, Default)]
@@ -96,6 +111,33 @@ impl Metrics {
             .entry(algorithm)
             .or_default()
             .observe(solve_ms / 1000.0);
+    }
+
+    /// Counts a WebSocket client in (pair with [`Metrics::stream_disconnected`]).
+    pub fn stream_connected(&self) {
+        self.stream.clients.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Counts a WebSocket client out.
+    pub fn stream_disconnected(&self) {
+        self.stream.clients.fetch_sub(1, Ordering::Relaxed);
+    }
+
+    /// WebSocket clients connected now.
+    pub fn stream_clients(&self) -> usize {
+        self.stream.clients.load(Ordering::Relaxed)
+    }
+
+    /// Counts one frame written to a WebSocket client.
+    pub fn stream_frame_sent(&self) {
+        self.stream.frames_sent.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Counts `n` frames a client lagged by; `kind` is one of [`LAGGED_KINDS`].
+    pub fn stream_lagged(&self, kind: &str, n: u64) {
+        if let Some(i) = LAGGED_KINDS.iter().position(|k| *k == kind) {
+            self.stream.lagged[i].fetch_add(n, Ordering::Relaxed);
+        }
     }
 
     /// The text exposition of everything.
@@ -147,6 +189,28 @@ impl Metrics {
             "auvswarm_algorithm_solves_in_flight {}",
             gauges.solves_in_flight
         );
+
+        out.push_str("# HELP auvswarm_ws_clients WebSocket stream clients connected now.\n");
+        out.push_str("# TYPE auvswarm_ws_clients gauge\n");
+        let _ = writeln!(out, "auvswarm_ws_clients {}", self.stream_clients());
+        out.push_str(
+            "# HELP auvswarm_ws_frames_sent_total Frames written to WebSocket stream clients.\n",
+        );
+        out.push_str("# TYPE auvswarm_ws_frames_sent_total counter\n");
+        let _ = writeln!(
+            out,
+            "auvswarm_ws_frames_sent_total {}",
+            self.stream.frames_sent.load(Ordering::Relaxed)
+        );
+        out.push_str("# HELP auvswarm_ws_lagged_frames_total Frames WebSocket clients lagged by: state frames skipped while a slow client was written to, events overrun, trigger records dropped.\n");
+        out.push_str("# TYPE auvswarm_ws_lagged_frames_total counter\n");
+        for (kind, n) in LAGGED_KINDS.iter().zip(&self.stream.lagged) {
+            let _ = writeln!(
+                out,
+                "auvswarm_ws_lagged_frames_total{{kind=\"{kind}\"}} {}",
+                n.load(Ordering::Relaxed)
+            );
+        }
         out
     }
 }

@@ -3,6 +3,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use auvswarm::api::AppState;
 use auvswarm::config::Config;
 use serde_json::Value;
 use tokio::net::TcpListener;
@@ -29,16 +30,25 @@ pub async fn spawn_app() -> TestApp {
 
 /// The server with `config` (its `addr` is ignored: the port is ephemeral).
 pub async fn spawn_with(config: Config) -> TestApp {
+    spawn_with_state(AppState::new(config)).await
+}
+
+/// The server over `state`; the caller's clone reaches the sessions directly.
+pub async fn spawn_with_state(state: AppState) -> TestApp {
     auvswarm::telemetry::init_for_test();
     let listener = TcpListener::bind("127.0.0.1:0")
         .await
         .expect("bind loopback");
     let addr = listener.local_addr().unwrap();
     let (tx, rx) = oneshot::channel::<()>();
-    let server = tokio::spawn(auvswarm::server::run(listener, config, async move {
-        // A dropped sender (the test ended) also stops the server.
-        let _ = rx.await;
-    }));
+    let server = tokio::spawn(auvswarm::server::run_with_state(
+        listener,
+        state,
+        async move {
+            // A dropped sender (the test ended) also stops the server.
+            let _ = rx.await;
+        },
+    ));
     let client = reqwest::Client::builder()
         .timeout(WAIT)
         .build()
