@@ -10,4 +10,5 @@ pub mod cli;
 pub mod config;
 pub mod core;
 pub mod server;
+pub mod session;
 pub mod telemetry;

@@ -363,6 +363,8 @@ pub enum Event {
         /// The new parameters.
         current: CurrentParams,
     },
+    /// Rerun Prim over the current geometry (an on-demand rebuild, logged so replays repeat it).
+    RecomputeTopology,
 }
 
 fn default_severity() -> [f64; 6] {
@@ -379,6 +381,7 @@ impl Event {
             Event::ClearFault { .. } => "clear_fault",
             Event::FormationChange { .. } => "formation_change",
             Event::Current { .. } => "current",
+            Event::RecomputeTopology => "recompute_topology",
         }
     }
 

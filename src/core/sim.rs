@@ -1008,6 +1008,7 @@ impl Simulation {
                 self.rebuild("formation_change", None, Some(assignment), t, k)?;
             }
             Event::Current { current } => self.current.set_params(&current),
+            Event::RecomputeTopology => self.rebuild("recompute", None, None, t, k)?,
         }
         Ok(())
     }
@@ -1075,14 +1076,43 @@ impl Simulation {
 
     /// Reruns Prim now and applies the tree (logged as a `recompute` reconfiguration).
     pub fn recompute_topology(&mut self) -> Result<Reconfiguration, SimError> {
-        let t = self.time();
-        let k = self.step;
-        self.rebuild("recompute", None, None, t, k)?;
+        self.apply_now(Event::RecomputeTopology)?;
         Ok(self
             .reconfigurations
             .last()
             .cloned()
-            .expect("rebuild logs a reconfiguration"))
+            .expect("a recompute logs a reconfiguration"))
+    }
+
+    /// Applies an injected event at the current sample boundary, after any event already due
+    /// there, and returns the log entries it produced. A replay that schedules the event at
+    /// this sample applies it in the same order, so the run repeats bit for bit.
+    pub fn apply_now(&mut self, event: Event) -> Result<Vec<LogEntry>, SimError> {
+        if self.is_done() {
+            return Err(SimError::invalid("event", "the run has ended"));
+        }
+        let ids = self.index_of.keys().copied().collect();
+        event.validate("event", &ids)?;
+        let k = self.step;
+        let t = self.time();
+        let before = self.log.len();
+        let applied = self.apply_due_events(k, t).and_then(|_| {
+            self.log.push(LogEntry {
+                t,
+                step: k,
+                event: Some(event.clone()),
+                reconfiguration: None,
+                injected: true,
+            });
+            self.apply_event(t, k, event)
+        });
+        if let Err(e) = applied {
+            self.status = SimStatus::Failed {
+                reason: format!("t = {t:.3} s: {e}"),
+            };
+            return Err(e);
+        }
+        Ok(self.log[before..].to_vec())
     }
 
     fn rebuild(

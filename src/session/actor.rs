@@ -1,0 +1,536 @@
+//! The session actor: one blocking thread that owns the simulation, answers commands,
+//! steps the run at its pace and publishes snapshots, status, events and trigger instants.
+
+use std::sync::atomic::AtomicUsize;
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use tokio::sync::{broadcast, watch};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+use uuid::Uuid;
+
+use super::{
+    AssignmentOutcome, COMMAND_QUEUE, Command, ControlAction, EVENT_BUFFER, EventLog,
+    InjectOutcome, MAX_STEPS_PER_CALL, Replay, RunMode, SessionError, SessionHandle, SessionInfo,
+    SessionState, TriggerLog, check_speed,
+};
+use crate::core::error::SimError;
+use crate::core::scenario::{Event, ScheduledEvent};
+use crate::core::sim::{SimStatus, Simulation};
+
+/// Wall time between snapshot publications while running.
+const PUBLISH_EVERY: Duration = Duration::from_millis(16);
+/// Longest stretch of stepping before the actor looks at its queue again.
+const SLICE: Duration = Duration::from_millis(5);
+/// Idle wait (cancellation is noticed within this).
+const IDLE: Duration = Duration::from_millis(50);
+
+struct Actor {
+    id: Uuid,
+    sim: Simulation,
+    mode: RunMode,
+    state: SessionState,
+    /// Pause when the step index reaches this (step / run_until).
+    stop_at: Option<u64>,
+    /// Realtime pacing anchor: (wall instant, step index) when the pace last (re)started.
+    anchor: Option<(Instant, u64)>,
+    /// Wall time spent stepping, s (for the summary).
+    busy_s: f64,
+    /// (wall, simulated time) samples over the last second, for the achieved realtime factor.
+    rtf_window: std::collections::VecDeque<(Instant, f64)>,
+    last_publish: Instant,
+    info_tx: watch::Sender<SessionInfo>,
+    snapshot_tx: watch::Sender<Arc<crate::core::sim::Snapshot>>,
+    events_tx: broadcast::Sender<Arc<crate::core::sim::LogEntry>>,
+    triggers: Arc<Mutex<TriggerLog>>,
+    log_published: usize,
+}
+
+pub(super) fn spawn(
+    id: Uuid,
+    sim: Simulation,
+    mode: RunMode,
+    autostart: bool,
+    max_subscribers: usize,
+    cancel: CancellationToken,
+    tracker: &TaskTracker,
+) -> SessionHandle {
+    let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(COMMAND_QUEUE);
+    let mut actor = Actor {
+        id,
+        mode,
+        state: SessionState::Created,
+        stop_at: None,
+        anchor: None,
+        busy_s: 0.0,
+        rtf_window: Default::default(),
+        last_publish: Instant::now(),
+        info_tx: watch::channel(placeholder_info(id, &sim, mode)).0,
+        snapshot_tx: watch::channel(Arc::new(sim.snapshot())).0,
+        events_tx: broadcast::channel(EVENT_BUFFER).0,
+        triggers: Arc::new(Mutex::new(TriggerLog::default())),
+        log_published: 0,
+        sim,
+    };
+    actor.publish_info();
+    let handle = SessionHandle {
+        id,
+        commands: cmd_tx,
+        info: actor.info_tx.subscribe(),
+        snapshot: actor.snapshot_tx.subscribe(),
+        events: actor.events_tx.clone(),
+        triggers: actor.triggers.clone(),
+        subscribers: Arc::new(AtomicUsize::new(0)),
+        max_subscribers,
+        cancel: cancel.clone(),
+    };
+    if autostart {
+        actor.set_running();
+    }
+    tracker.spawn_blocking(move || actor.run(cmd_rx, cancel));
+    handle
+}
+
+fn placeholder_info(id: Uuid, sim: &Simulation, mode: RunMode) -> SessionInfo {
+    SessionInfo {
+        id,
+        state: SessionState::Created,
+        scenario: sim.scenario().name.clone(),
+        seed: sim.scenario().seed,
+        mode,
+        t: 0.0,
+        step: 0,
+        total_steps: sim.total_steps(),
+        progress: 0.0,
+        realtime_factor: None,
+        failure_reason: None,
+    }
+}
+
+fn conflict(msg: impl Into<String>) -> SessionError {
+    SessionError::Conflict(msg.into())
+}
+
+impl Actor {
+    fn run(mut self, rx: Receiver<Command>, cancel: CancellationToken) {
+        tracing::debug!(session.id = %self.id, "session actor started");
+        loop {
+            if cancel.is_cancelled() {
+                break;
+            }
+            let wait = self.wait_time();
+            match rx.recv_timeout(wait) {
+                Ok(cmd) => self.handle(cmd),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+            while let Ok(cmd) = rx.try_recv() {
+                self.handle(cmd);
+            }
+            if self.state == SessionState::Running {
+                self.advance();
+            }
+            if self.last_publish.elapsed() >= PUBLISH_EVERY {
+                self.publish();
+            }
+        }
+        tracing::debug!(session.id = %self.id, "session actor stopped");
+    }
+
+    /// How long to block on the queue: zero while there is work to catch up on.
+    fn wait_time(&self) -> Duration {
+        if self.state != SessionState::Running {
+            return IDLE;
+        }
+        match (self.mode, self.anchor) {
+            (RunMode::Realtime { speed }, Some((start, step0))) => {
+                let next = step0 + self.target_steps(start, speed) + 1;
+                let due = (next - step0) as f64 * self.sim.sample_time() / speed;
+                let elapsed = start.elapsed().as_secs_f64();
+                Duration::from_secs_f64((due - elapsed).clamp(0.0, 0.02))
+            }
+            _ => Duration::ZERO,
+        }
+    }
+
+    fn target_steps(&self, start: Instant, speed: f64) -> u64 {
+        (start.elapsed().as_secs_f64() * speed / self.sim.sample_time()) as u64
+    }
+
+    fn set_running(&mut self) {
+        self.state = SessionState::Running;
+        self.anchor = Some((Instant::now(), self.sim.step_index()));
+        self.rtf_window.clear();
+        self.publish_info();
+    }
+
+    fn pause(&mut self) {
+        self.state = SessionState::Paused;
+        self.anchor = None;
+        self.stop_at = None;
+        self.publish();
+    }
+
+    /// Steps for one slice of wall time (fast) or up to the pace (realtime).
+    fn advance(&mut self) {
+        let start = Instant::now();
+        let limit = match (self.mode, self.anchor) {
+            (RunMode::Realtime { speed }, Some((t0, step0))) => {
+                step0 + self.target_steps(t0, speed)
+            }
+            _ => u64::MAX,
+        };
+        while self.sim.step_index() < limit && start.elapsed() < SLICE {
+            if self.stop_at.is_some_and(|s| self.sim.step_index() >= s) {
+                break;
+            }
+            if !self.step_once() {
+                break;
+            }
+        }
+        self.busy_s += start.elapsed().as_secs_f64();
+        if self.sim.is_done() {
+            self.end();
+        } else if self.stop_at.is_some_and(|s| self.sim.step_index() >= s) {
+            self.pause();
+        }
+    }
+
+    /// One sample; records trigger instants and forwards new log entries. False when the run ended.
+    fn step_once(&mut self) -> bool {
+        let report = self.sim.step();
+        let any = self.sim.last_triggers().any(|(_, c)| c.iter().any(|x| *x));
+        if any {
+            let mut log = self.triggers.lock().expect("trigger log lock");
+            for (vehicle, channels) in self.sim.last_triggers() {
+                if channels.iter().any(|x| *x) {
+                    log.push(report.step, report.t, vehicle, channels);
+                }
+            }
+        }
+        self.forward_log();
+        report.running
+    }
+
+    fn forward_log(&mut self) {
+        let log = self.sim.event_log();
+        for e in &log[self.log_published..] {
+            // No receivers is fine: nobody is subscribed.
+            let _ = self.events_tx.send(Arc::new(e.clone()));
+        }
+        self.log_published = log.len();
+    }
+
+    fn end(&mut self) {
+        self.state = match self.sim.status() {
+            SimStatus::Failed { reason } => {
+                tracing::warn!(session.id = %self.id, %reason, "session failed");
+                SessionState::Failed
+            }
+            _ => SessionState::Finished,
+        };
+        self.anchor = None;
+        self.stop_at = None;
+        self.publish();
+    }
+
+    fn publish(&mut self) {
+        self.last_publish = Instant::now();
+        self.snapshot_tx.send_replace(Arc::new(self.sim.snapshot()));
+        self.publish_info();
+    }
+
+    fn publish_info(&mut self) {
+        let now = Instant::now();
+        let t = self.sim.time();
+        let mut rtf = None;
+        if self.state == SessionState::Running {
+            self.rtf_window.push_back((now, t));
+            while self.rtf_window.len() > 2
+                && now.duration_since(self.rtf_window[0].0) > Duration::from_secs(1)
+            {
+                self.rtf_window.pop_front();
+            }
+            if let (Some((w0, t0)), Some((w1, t1))) =
+                (self.rtf_window.front(), self.rtf_window.back())
+            {
+                let dw = w1.duration_since(*w0).as_secs_f64();
+                if dw > 0.05 {
+                    rtf = Some((t1 - t0) / dw);
+                }
+            }
+        }
+        let total = self.sim.total_steps();
+        let info = SessionInfo {
+            id: self.id,
+            state: self.state,
+            scenario: self.sim.scenario().name.clone(),
+            seed: self.sim.scenario().seed,
+            mode: self.mode,
+            t,
+            step: self.sim.step_index(),
+            total_steps: total,
+            progress: self.sim.step_index() as f64 / total.max(1) as f64,
+            realtime_factor: rtf.or_else(|| self.info_tx.borrow().realtime_factor),
+            failure_reason: match self.sim.status() {
+                SimStatus::Failed { reason } => Some(reason.clone()),
+                _ => None,
+            },
+        };
+        self.info_tx.send_replace(info);
+    }
+
+    fn handle(&mut self, cmd: Command) {
+        match cmd {
+            Command::Control(action, reply) => {
+                let r = self.control(action).map(|_| self.info_tx.borrow().clone());
+                let _ = reply.send(r);
+            }
+            Command::Inject(event, at, reply) => {
+                let _ = reply.send(self.inject(event, at));
+            }
+            Command::Snapshot(reply) => {
+                let _ = reply.send(Ok(self.sim.snapshot()));
+            }
+            Command::Summary(reply) => {
+                let mut s = self.sim.summary();
+                s.wall_time_s = Some(self.busy_s);
+                let _ = reply.send(Ok(s));
+            }
+            Command::Telemetry(q, reply) => {
+                let ts = self.sim.sample_time();
+                let every = q.every as u64;
+                let rows = self
+                    .sim
+                    .telemetry()
+                    .iter()
+                    .filter(|r| q.from.is_none_or(|f| r.t >= f - 1e-12))
+                    .filter(|r| q.to.is_none_or(|t| r.t <= t + 1e-12))
+                    .filter(|r| ((r.t / ts).round() as u64).is_multiple_of(every))
+                    .filter(|r| q.vehicles.as_ref().is_none_or(|v| v.contains(&r.vehicle)))
+                    .cloned()
+                    .collect();
+                let _ = reply.send(Ok(rows));
+            }
+            Command::Events(reply) => {
+                let _ = reply.send(Ok(EventLog {
+                    applied: self.sim.event_log().to_vec(),
+                    pending: self.sim.pending_events(),
+                }));
+            }
+            Command::Export(reply) => {
+                let ts = self.sim.sample_time();
+                let events = self
+                    .sim
+                    .event_log()
+                    .iter()
+                    .filter(|e| e.injected)
+                    .filter_map(|e| {
+                        e.event.clone().map(|event| ScheduledEvent {
+                            at: e.step as f64 * ts,
+                            event,
+                        })
+                    })
+                    .collect();
+                let _ = reply.send(Ok(Replay {
+                    scenario: self.sim.scenario().clone(),
+                    events,
+                }));
+            }
+            Command::Topology(reply) => {
+                let _ = reply.send(Ok(self.sim.tree().clone()));
+            }
+            Command::Recompute(reply) => {
+                let r = self.apply_now(Event::RecomputeTopology).map(|_| {
+                    self.sim
+                        .reconfigurations()
+                        .last()
+                        .cloned()
+                        .expect("recompute logs one")
+                });
+                let _ = reply.send(r);
+            }
+            Command::Assignment(slots, apply, reply) => {
+                let _ = reply.send(self.assignment(slots, apply));
+            }
+        }
+    }
+
+    fn apply_now(&mut self, event: Event) -> Result<Vec<crate::core::sim::LogEntry>, SessionError> {
+        if matches!(self.state, SessionState::Finished | SessionState::Failed) {
+            return Err(conflict(format!("the session has {}", self.state.as_str())));
+        }
+        let r = self.sim.apply_now(event);
+        self.forward_log();
+        if self.sim.is_done() {
+            self.end();
+        } else {
+            self.publish();
+        }
+        r.map_err(SessionError::Invalid)
+    }
+
+    fn inject(&mut self, event: Event, at: Option<f64>) -> Result<InjectOutcome, SessionError> {
+        if matches!(self.state, SessionState::Finished | SessionState::Failed) {
+            return Err(conflict(format!("the session has {}", self.state.as_str())));
+        }
+        let ts = self.sim.sample_time();
+        let now = self.sim.step_index();
+        match at {
+            Some(at) if crate::core::sim::step_for_time(at, ts) > now || !at.is_finite() => {
+                let step = self.sim.schedule(Some(at), event)?;
+                Ok(InjectOutcome {
+                    step,
+                    at: step as f64 * ts,
+                    applied: Vec::new(),
+                })
+            }
+            Some(at) if at < self.sim.time() - 1e-9 => {
+                Err(SessionError::Invalid(SimError::invalid(
+                    "at",
+                    format!(
+                        "{at} s is in the past (simulated time is {} s)",
+                        self.sim.time()
+                    ),
+                )))
+            }
+            _ => {
+                let applied = self.apply_now(event)?;
+                Ok(InjectOutcome {
+                    step: now,
+                    at: now as f64 * ts,
+                    applied,
+                })
+            }
+        }
+    }
+
+    fn assignment(
+        &mut self,
+        slots: Vec<[f64; 3]>,
+        apply: bool,
+    ) -> Result<AssignmentOutcome, SessionError> {
+        let ids = self.sim.follower_ids().collect();
+        let event = Event::FormationChange { slots };
+        event.validate("slots", &ids)?;
+        let Event::FormationChange { slots } = &event else {
+            unreachable!("built above")
+        };
+        let assignment = self.sim.plan_assignment(slots)?;
+        let applied = if apply {
+            self.apply_now(event)?;
+            self.sim.reconfigurations().last().cloned()
+        } else {
+            None
+        };
+        Ok(AssignmentOutcome {
+            assignment,
+            applied,
+        })
+    }
+
+    fn control(&mut self, action: ControlAction) -> Result<(), SessionError> {
+        use SessionState::*;
+        let state = self.state;
+        let ended = matches!(state, Finished | Failed);
+        match action {
+            ControlAction::Start => match state {
+                Created => self.set_running(),
+                _ => {
+                    return Err(conflict(format!(
+                        "start: the session is {}, not created",
+                        state.as_str()
+                    )));
+                }
+            },
+            ControlAction::Pause => match state {
+                Running => self.pause(),
+                _ => {
+                    return Err(conflict(format!(
+                        "pause: the session is {}, not running",
+                        state.as_str()
+                    )));
+                }
+            },
+            ControlAction::Resume => match state {
+                Paused => self.set_running(),
+                _ => {
+                    return Err(conflict(format!(
+                        "resume: the session is {}, not paused",
+                        state.as_str()
+                    )));
+                }
+            },
+            ControlAction::Step { steps } => {
+                if !matches!(state, Created | Paused) {
+                    return Err(conflict(format!(
+                        "step: the session is {}; pause it first",
+                        state.as_str()
+                    )));
+                }
+                if steps == 0 || steps > MAX_STEPS_PER_CALL {
+                    return Err(SessionError::Invalid(SimError::invalid(
+                        "steps",
+                        format!("must be 1..={MAX_STEPS_PER_CALL}; use run_until for longer runs"),
+                    )));
+                }
+                let start = Instant::now();
+                for _ in 0..steps {
+                    if !self.step_once() {
+                        break;
+                    }
+                }
+                self.busy_s += start.elapsed().as_secs_f64();
+                if self.sim.is_done() {
+                    self.end();
+                } else {
+                    self.state = Paused;
+                    self.publish();
+                }
+            }
+            ControlAction::RunUntil { t } => {
+                if ended {
+                    return Err(conflict(format!(
+                        "run_until: the session has {}",
+                        state.as_str()
+                    )));
+                }
+                if !t.is_finite() || t <= self.sim.time() {
+                    return Err(SessionError::Invalid(SimError::invalid(
+                        "t",
+                        format!("must be after the current time {} s", self.sim.time()),
+                    )));
+                }
+                let target = crate::core::sim::step_for_time(t, self.sim.sample_time())
+                    .min(self.sim.total_steps());
+                self.stop_at = Some(target);
+                if state != Running {
+                    self.set_running();
+                }
+            }
+            ControlAction::Speed { speed } => {
+                check_speed(speed)?;
+                if ended {
+                    return Err(conflict(format!(
+                        "speed: the session has {}",
+                        state.as_str()
+                    )));
+                }
+                match self.mode {
+                    RunMode::Fast => return Err(conflict("speed: the session runs in fast mode")),
+                    RunMode::Realtime { .. } => {
+                        self.mode = RunMode::Realtime { speed };
+                        if state == Running {
+                            self.anchor = Some((Instant::now(), self.sim.step_index()));
+                            self.rtf_window.clear();
+                        }
+                        self.publish_info();
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

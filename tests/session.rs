@@ -1,0 +1,234 @@
+//! The session actor through its handle (no HTTP): lifecycle, injection, triggers,
+//! export and bit-identical replay (issue 5 item 2; DESIGN.md session layer).
+
+use std::time::Duration;
+
+use auvswarm::core::scenario::{self, Event};
+use auvswarm::session::{
+    ControlAction, CreateSession, RunMode, SessionError, SessionHandle, SessionLimits,
+    SessionManager, SessionState,
+};
+use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
+
+fn manager(limits: SessionLimits) -> SessionManager {
+    SessionManager::new(limits, TaskTracker::new(), CancellationToken::new())
+}
+
+fn short_paper(duration_s: f64) -> scenario::Scenario {
+    let mut s = scenario::paper();
+    s.duration_s = duration_s;
+    s.events.retain(|e| e.at < duration_s);
+    s
+}
+
+async fn wait_for(h: &SessionHandle, state: SessionState) {
+    let mut rx = h.status_updates();
+    tokio::time::timeout(Duration::from_secs(120), async {
+        loop {
+            if rx.borrow_and_update().state == state {
+                return;
+            }
+            rx.changed().await.expect("actor alive");
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("session never reached {state:?}: {:?}", h.info()));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn fast_session_runs_to_the_end_and_reports_the_paper_reconfigurations() {
+    let m = manager(SessionLimits::default());
+    let h = m
+        .create(CreateSession {
+            scenario: scenario::paper(),
+            seed: None,
+            mode: RunMode::Fast,
+            autostart: true,
+        })
+        .unwrap();
+    wait_for(&h, SessionState::Finished).await;
+    let s = h.summary().await.unwrap();
+    let causes: Vec<_> = s
+        .reconfigurations
+        .iter()
+        .map(|r| (r.cause.as_str(), r.tree_cost))
+        .collect();
+    assert_eq!(causes.len(), 3);
+    assert!(
+        (causes[1].1 - 19.0).abs() < 1e-9 && (causes[2].1 - 14.0).abs() < 1e-9,
+        "{causes:?}"
+    );
+    // Every trigger instant reached the trigger log.
+    let batch = h.triggers_since(0);
+    let logged: u64 = batch
+        .records
+        .iter()
+        .map(|r| r.channels.iter().filter(|c| **c).count() as u64)
+        .sum();
+    let counted: u64 = s.followers.iter().flat_map(|f| f.triggers.iter()).sum();
+    assert_eq!(batch.lost, 0);
+    // The summary counts active followers only; the log also holds the lost one's (none: it stops triggering).
+    assert_eq!(logged, counted);
+    assert_eq!(m.list().len(), 1);
+    assert_eq!(m.counts_by_state()[&SessionState::Finished], 1);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn control_state_machine_and_injection() {
+    let m = manager(SessionLimits::default());
+    let h = m
+        .create(CreateSession {
+            scenario: short_paper(5.0),
+            seed: Some(3),
+            mode: RunMode::Realtime { speed: 1.0 },
+            autostart: false,
+        })
+        .unwrap();
+    assert_eq!(h.info().state, SessionState::Created);
+    assert!(matches!(
+        h.control(ControlAction::Pause).await,
+        Err(SessionError::Conflict(_))
+    ));
+    let info = h.control(ControlAction::Step { steps: 10 }).await.unwrap();
+    assert_eq!((info.state, info.step), (SessionState::Paused, 10));
+    // An actuator fault now shows in the snapshot.
+    let out = h
+        .inject(
+            Event::ActuatorFault {
+                vehicle: 3,
+                health: [0.5; 6],
+                bias: [0.0; 6],
+                severity: [1.0; 6],
+            },
+            None,
+        )
+        .await
+        .unwrap();
+    assert_eq!(out.step, 10);
+    assert_eq!(out.applied.len(), 1);
+    let snap = h.snapshot().await.unwrap();
+    assert!(snap.vehicles.iter().find(|v| v.id == 3).unwrap().faulted);
+    // A comm loss now gives a reconfiguration entry.
+    let out = h
+        .inject(Event::CommLoss { vehicle: 2 }, None)
+        .await
+        .unwrap();
+    assert!(out.applied.iter().any(|e| e.reconfiguration.is_some()));
+    // Past times and unknown vehicles are bad input.
+    assert!(matches!(
+        h.inject(Event::CommRestore { vehicle: 2 }, Some(0.0)).await,
+        Err(SessionError::Invalid(_))
+    ));
+    assert!(matches!(
+        h.inject(Event::CommLoss { vehicle: 42 }, None).await,
+        Err(SessionError::Invalid(_))
+    ));
+    let info = h.control(ControlAction::RunUntil { t: 0.5 }).await.unwrap();
+    assert_eq!(info.state, SessionState::Running);
+    wait_for(&h, SessionState::Paused).await;
+    assert_eq!(h.info().step, 50);
+    assert!(matches!(
+        h.control(ControlAction::Speed { speed: -1.0 }).await,
+        Err(SessionError::Invalid(_))
+    ));
+    h.control(ControlAction::Speed { speed: 100.0 })
+        .await
+        .unwrap();
+    h.control(ControlAction::Resume).await.unwrap();
+    wait_for(&h, SessionState::Finished).await;
+    assert!(matches!(
+        h.control(ControlAction::Resume).await,
+        Err(SessionError::Conflict(_))
+    ));
+    assert!(m.remove(h.id()).is_some());
+    assert!(m.get(h.id()).is_none());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn export_then_replay_is_bit_identical() {
+    let m = manager(SessionLimits::default());
+    let h = m
+        .create(CreateSession {
+            scenario: short_paper(6.0),
+            seed: Some(9),
+            mode: RunMode::Fast,
+            autostart: false,
+        })
+        .unwrap();
+    h.control(ControlAction::Step { steps: 120 }).await.unwrap();
+    h.inject(Event::CommLoss { vehicle: 4 }, None)
+        .await
+        .unwrap();
+    h.inject(Event::CommRestore { vehicle: 4 }, Some(3.0))
+        .await
+        .unwrap();
+    h.control(ControlAction::Step { steps: 37 }).await.unwrap();
+    h.recompute_topology().await.unwrap();
+    let a = h
+        .assignment(
+            vec![
+                [-3.0, 4.0, 0.0],
+                [0.0, 4.0, 0.0],
+                [3.0, 4.0, 0.0],
+                [0.0, 8.0, 0.0],
+            ],
+            true,
+        )
+        .await
+        .unwrap();
+    assert!(a.applied.is_some());
+    h.control(ControlAction::Resume).await.unwrap();
+    wait_for(&h, SessionState::Finished).await;
+    let replay = h.export().await.unwrap();
+    assert_eq!(replay.events.len(), 4, "{:?}", replay.events);
+    let text = serde_json::to_string(&replay).unwrap();
+    let back: auvswarm::session::Replay = serde_json::from_str(&text).unwrap();
+    let h2 = m
+        .create(CreateSession {
+            scenario: back.into_scenario(),
+            seed: None,
+            mode: RunMode::Fast,
+            autostart: true,
+        })
+        .unwrap();
+    wait_for(&h2, SessionState::Finished).await;
+    let ta = h.telemetry(None, None, 1, None).await.unwrap();
+    let tb = h2.telemetry(None, None, 1, None).await.unwrap();
+    assert_eq!(ta.len(), tb.len());
+    let json = |rows: &Vec<auvswarm::core::sim::TelemetryRow>| serde_json::to_string(rows).unwrap();
+    assert!(json(&ta) == json(&tb), "replay differs from the original");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn limits_are_enforced() {
+    let m = manager(SessionLimits {
+        max_sessions: 1,
+        max_followers: 5,
+        max_duration_s: 50.0,
+        max_samples_kept: 100,
+        max_subscribers: 1,
+    });
+    let req = |s| CreateSession {
+        scenario: s,
+        seed: None,
+        mode: RunMode::Fast,
+        autostart: false,
+    };
+    let err = m.create(req(scenario::paper())).err().unwrap();
+    assert!(err.to_string().contains("scenario.duration_s"), "{err}");
+    let err = m.create(req(scenario::swarm(6))).err().unwrap();
+    assert!(err.to_string().contains("scenario.followers"), "{err}");
+    let h = m.create(req(short_paper(2.0))).unwrap();
+    assert!(matches!(
+        m.create(req(short_paper(2.0))),
+        Err(SessionError::LimitReached(_))
+    ));
+    let g = h.subscribe().unwrap();
+    assert!(matches!(h.subscribe(), Err(SessionError::LimitReached(_))));
+    drop(g);
+    h.subscribe().unwrap();
+    h.control(ControlAction::Step { steps: 150 }).await.unwrap();
+    // Telemetry keeps at most max_samples_kept rows.
+    assert_eq!(h.telemetry(None, None, 1, None).await.unwrap().len(), 100);
+}
