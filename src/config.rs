@@ -4,6 +4,8 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use crate::session::SessionLimits;
+
 /// Default listen address: loopback only, so a bare `cargo run` never exposes the service.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 /// Default request-body limit for every route but the standalone algorithms: 1 MiB.
@@ -74,6 +76,10 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_MAX_POINTS", default_value_t = DEFAULT_MAX_POINTS)]
     pub max_points: usize,
 
+    /// Stream subscribers a session may have at once; one more upgrade is refused with 429.
+    #[arg(long, env = "AUVSWARM_MAX_SUBSCRIBERS", default_value_t = SessionLimits::default().max_subscribers)]
+    pub max_subscribers: usize,
+
     /// Largest WebSocket message a client may send, bytes; larger ones close the socket (1008).
     #[arg(long, env = "AUVSWARM_WS_MAX_MESSAGE_BYTES", default_value_t = DEFAULT_WS_MAX_MESSAGE_BYTES)]
     pub ws_max_message_bytes: usize,
@@ -115,6 +121,7 @@ impl Default for Config {
             max_matrix_body_bytes: DEFAULT_MAX_MATRIX_BODY_BYTES,
             max_matrix_dim: DEFAULT_MAX_MATRIX_DIM,
             max_points: DEFAULT_MAX_POINTS,
+            max_subscribers: SessionLimits::default().max_subscribers,
             ws_max_message_bytes: DEFAULT_WS_MAX_MESSAGE_BYTES,
             ws_write_timeout_secs: DEFAULT_WS_WRITE_TIMEOUT_SECS,
             max_concurrent_solves: DEFAULT_MAX_CONCURRENT_SOLVES,
@@ -145,6 +152,14 @@ impl Config {
     /// Bound on the graceful shutdown.
     pub fn shutdown_timeout(&self) -> Duration {
         secs(self.shutdown_timeout_secs)
+    }
+
+    /// The session limits these settings give (the others keep their defaults).
+    pub fn session_limits(&self) -> SessionLimits {
+        SessionLimits {
+            max_subscribers: self.max_subscribers,
+            ..SessionLimits::default()
+        }
     }
 
     /// Bound on one WebSocket write (at least 10 ms, so a zero cannot drop every client).
@@ -200,6 +215,7 @@ mod tests {
         assert_eq!(parsed.max_matrix_body_bytes, default.max_matrix_body_bytes);
         assert_eq!(parsed.max_matrix_dim, default.max_matrix_dim);
         assert_eq!(parsed.max_points, default.max_points);
+        assert_eq!(parsed.max_subscribers, default.max_subscribers);
         assert_eq!(parsed.ws_max_message_bytes, default.ws_max_message_bytes);
         assert_eq!(parsed.ws_write_timeout_secs, default.ws_write_timeout_secs);
         assert_eq!(parsed.max_concurrent_solves, default.max_concurrent_solves);

@@ -7,6 +7,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
 use crate::core::error::SimError;
+use crate::session::SessionError;
 
 /// Stable machine-readable error codes; clients match on these, so never rename one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -221,6 +222,22 @@ impl IntoResponse for ApiError {
                 .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
         response
+    }
+}
+
+impl From<SessionError> for ApiError {
+    fn from(e: SessionError) -> Self {
+        match e {
+            SessionError::NotFound => ApiError::new(ErrorCode::NotFound, "no such session"),
+            SessionError::Conflict(m) => ApiError::new(ErrorCode::Conflict, m),
+            SessionError::Invalid(e) => e.into(),
+            SessionError::LimitReached(m) => ApiError::new(ErrorCode::TooManyRequests, m),
+            SessionError::Busy => ApiError::new(
+                ErrorCode::TooManyRequests,
+                "the session's command queue is full; retry shortly",
+            ),
+            SessionError::Gone => ApiError::new(ErrorCode::NotFound, "the session has stopped"),
+        }
     }
 }
 

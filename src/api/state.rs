@@ -1,6 +1,6 @@
 //! `AppState`: what every handler shares — configuration, readiness, the shutdown token,
 //! the task tracker for work that must be drained on shutdown, metrics, and the permits
-//! that bound concurrent CPU-heavy solves.
+//! that bound concurrent CPU-heavy solves, and the session registry.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -11,6 +11,7 @@ use tokio_util::task::TaskTracker;
 
 use super::metrics::{Gauges, Metrics};
 use crate::config::Config;
+use crate::session::SessionManager;
 
 /// Shared, cheaply cloned server state.
 #[derive(Clone)]
@@ -25,18 +26,26 @@ struct Inner {
     tasks: TaskTracker,
     metrics: Metrics,
     solve_permits: Arc<Semaphore>,
+    sessions: SessionManager,
 }
 
 impl AppState {
     /// Fresh state for `config`: ready, no tasks.
     pub fn new(config: Config) -> Self {
         let permits = config.max_concurrent_solves.max(1);
+        let shutdown = CancellationToken::new();
+        let tasks = TaskTracker::new();
+        // Sessions run as tracked tasks under the shutdown token: cancelling it stops
+        // them all, and shutdown waits (bounded) for the tracker.
+        let sessions =
+            SessionManager::new(config.session_limits(), tasks.clone(), shutdown.clone());
         AppState {
             inner: Arc::new(Inner {
                 config,
                 ready: AtomicBool::new(true),
-                shutdown: CancellationToken::new(),
-                tasks: TaskTracker::new(),
+                shutdown,
+                tasks,
+                sessions,
                 metrics: Metrics::default(),
                 solve_permits: Arc::new(Semaphore::new(permits)),
             }),
@@ -66,6 +75,11 @@ impl AppState {
     /// Tracks long-lived tasks (sessions, sockets) so shutdown can wait for them.
     pub fn tasks(&self) -> &TaskTracker {
         &self.inner.tasks
+    }
+
+    /// The session registry.
+    pub fn sessions(&self) -> &SessionManager {
+        &self.inner.sessions
     }
 
     /// The metrics registry.
