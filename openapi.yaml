@@ -201,12 +201,79 @@ paths:
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/stream:
+    get:
+      operationId: stream_session
+      summary: Live session stream (WebSocket)
+      description: |
+        Upgrades to a WebSocket (`Connection: Upgrade`, `Upgrade: websocket`) carrying the
+        session's state (decimated to `rate_hz`, filtered to `vehicles`, with every
+        controller trigger instant since the previous frame), its events and status
+        changes, and accepting `subscribe`, `inject` and `control` frames. The protocol,
+        with example frames in both directions and the close codes (1000 session deleted,
+        1001 server shutting down, 1008 protocol abuse), is in `api/websocket.md`.
+        The request is checked before the upgrade, so refusals are ordinary error
+        envelopes: a bad query or a GET without the upgrade headers is 400, an unknown
+        session 404, a session at its subscriber limit (default 256) 429. Browsers, which
+        cannot set headers on a WebSocket, may pass the token as `?token=`.
+      tags: [sessions]
+      security:
+        - bearerAuth: []
+        - queryToken: []
+      parameters:
+        - name: id
+          in: path
+          required: true
+          description: Session id.
+          schema:
+            type: string
+        - name: rate_hz
+          in: query
+          required: false
+          description: State frames per second, 0.1 to 60; default 20.
+          schema:
+            type: number
+            minimum: 0.1
+            maximum: 60
+        - name: vehicles
+          in: query
+          required: false
+          description: Comma-separated follower ids to stream (e.g. `1,3,5`); default all.
+          schema:
+            type: string
+            pattern: "^[0-9]+(,[0-9]+)*$"
+        - name: token
+          in: query
+          required: false
+          description: The bearer token, for clients that cannot set headers.
+          schema:
+            type: string
+      responses:
+        "101":
+          description: Switching protocols; the stream protocol of `api/websocket.md` follows.
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "429":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
 components:
   securitySchemes:
     bearerAuth:
       type: http
       scheme: bearer
       description: Required only when the server is started with `AUVSWARM_TOKEN`.
+    queryToken:
+      type: apiKey
+      in: query
+      name: token
+      description: The same token as a query parameter; accepted on the WebSocket stream only.
   responses:
     Error:
       description: An error, as the envelope.

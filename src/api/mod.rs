@@ -10,6 +10,7 @@ pub mod middleware;
 pub mod ops;
 pub mod routes;
 pub mod state;
+pub mod stream;
 
 pub use error::{ApiError, ErrorCode};
 pub use extract::ApiJson;

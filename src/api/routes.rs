@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, middleware, ops};
+use super::{algorithms, middleware, ops, stream};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -85,7 +85,7 @@ where
 }
 
 fn table() -> Vec<Route> {
-    use Access::{Public, Token};
+    use Access::{Public, Token, TokenOrQuery};
     use BodyLimit::{Default, Matrix};
     vec![
         route(Method::GET, "/healthz", Public, Default, ops::healthz),
@@ -105,6 +105,14 @@ fn table() -> Vec<Route> {
             Token,
             Matrix,
             algorithms::hungarian,
+        ),
+        // The WebSocket stream: `?token=` too, since browsers cannot set headers on it.
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/stream",
+            TokenOrQuery,
+            Default,
+            stream::stream_session,
         ),
     ]
 }

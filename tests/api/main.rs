@@ -9,3 +9,4 @@ mod contract;
 mod errors;
 mod ops;
 mod shutdown;
+mod stream;
