@@ -146,7 +146,9 @@ impl Actor {
         }
         match (self.mode, self.anchor) {
             (RunMode::Realtime { speed }, Some((start, step0))) => {
-                let next = step0 + self.target_steps(start, speed) + 1;
+                let next = step0
+                    .saturating_add(self.target_steps(start, speed))
+                    .saturating_add(1);
                 let due = (next - step0) as f64 * self.sim.sample_time() / speed;
                 let elapsed = start.elapsed().as_secs_f64();
                 Duration::from_secs_f64((due - elapsed).clamp(0.0, 0.02))
@@ -178,7 +180,7 @@ impl Actor {
         let start = Instant::now();
         let limit = match (self.mode, self.anchor) {
             (RunMode::Realtime { speed }, Some((t0, step0))) => {
-                step0 + self.target_steps(t0, speed)
+                step0.saturating_add(self.target_steps(t0, speed))
             }
             _ => u64::MAX,
         };
