@@ -25,6 +25,10 @@ security:
 x-example-files:
   "prim-*.json": "#/components/schemas/PrimRequest"
   "hungarian-*.json": "#/components/schemas/HungarianRequest"
+  "session-create-*.json": "#/components/schemas/CreateSessionRequest"
+  "session-control-*.json": "#/components/schemas/ControlRequest"
+  "session-event-*.json": "#/components/schemas/InjectRequest"
+  "session-assignment*.json": "#/components/schemas/AssignmentRequest"
 paths:
   /healthz:
     get:
@@ -70,7 +74,10 @@ paths:
         Text exposition format 0.0.4: `auvswarm_http_requests_total{method,route,status}`,
         `auvswarm_http_request_duration_seconds{route}` (histogram),
         `auvswarm_algorithm_solve_duration_seconds{algorithm}` (histogram),
-        `auvswarm_algorithm_solves_in_flight`, `auvswarm_ready`. Routes are the matched
+        `auvswarm_algorithm_solves_in_flight`, `auvswarm_ready`; sessions:
+        `auvswarm_sessions{state}`, `auvswarm_session_steps_total`,
+        `auvswarm_session_steps_per_second`, `auvswarm_session_realtime_factor{mode,stat}`
+        (min, mean, max over running sessions). Routes are the matched
         templates (`unmatched` for unknown paths), so label cardinality is bounded.
         Requires the token when one is configured (scrapers can send bearer tokens).
       tags: [operations]
@@ -201,12 +208,559 @@ paths:
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
+  # --- sessions over REST (begin) ---
+  /v1/presets:
+    get:
+      operationId: list_presets
+      summary: Built-in scenario presets
+      description: "The presets `POST /v1/sessions` takes as `{\"preset\": name}`, with a line each."
+      tags: [sessions]
+      responses:
+        "200":
+          description: The presets, in the order `auvswarm scenario` lists them.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/PresetListResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/presets/{name}:
+    get:
+      operationId: get_preset
+      summary: A preset's scenario
+      description: |
+        `{"scenario": {...}}` — exactly a `POST /v1/sessions` body, so a dashboard can fetch a
+        preset, edit it and create a session from it. Unknown names are 404 `not_found`.
+      tags: [sessions]
+      parameters:
+        - name: name
+          in: path
+          required: true
+          schema:
+            type: string
+          example: paper
+      responses:
+        "200":
+          description: The scenario.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/PresetResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions:
+    post:
+      operationId: create_session
+      summary: Create a simulation session
+      description: |
+        Give exactly one source: `scenario` (a complete scenario, see `api/scenarios/README.md`),
+        `preset` (a name from `GET /v1/presets`) or `replay` (the `replay` of
+        `GET /v1/sessions/{id}/export`, which reproduces that run bit for bit). Optional:
+        `seed` (overrides the scenario's; not with `replay`), `mode` —
+        `{"kind": "realtime", "speed": 1}` (the default; `speed` = simulated seconds per wall
+        second) or `{"kind": "fast"}` (as fast as the CPU allows) — and `autostart` (default
+        true; false leaves the session `created` until `start`). Optional fields may be left out
+        but not sent as `null`.
+
+        Limits (server flags, defaults in the README): more sessions than `max_sessions` is 429
+        `too_many_requests`; more followers than `max_followers` or a longer `duration_s` than
+        `max_duration_s` is 422 `invalid_input` naming the field; bodies over 1 MiB are 413.
+        Scenario errors name the field under its source (`scenario.followers[2].slot[1]`).
+      tags: [sessions]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/CreateSessionRequest"
+            examples:
+              paper_fast:
+                summary: The paper scenario, run as fast as possible.
+                value: { "preset": "paper", "mode": { "kind": "fast" } }
+              paper_realtime_paused:
+                summary: The paper scenario at twice real time, waiting for `start`.
+                value: { "preset": "paper", "seed": 7, "mode": { "kind": "realtime", "speed": 2 }, "autostart": false }
+      responses:
+        "201":
+          description: Created; `Location` is the session's URL.
+          headers:
+            Location:
+              description: "`/v1/sessions/{id}`"
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SessionResponse"
+          links:
+            GetSession:
+              operationId: get_session
+              parameters:
+                id: "$response.body#/session/id"
+            GetSessionState:
+              operationId: get_session_state
+              parameters:
+                id: "$response.body#/session/id"
+            ControlSession:
+              operationId: control_session
+              parameters:
+                id: "$response.body#/session/id"
+            InjectSessionEvent:
+              operationId: inject_session_event
+              parameters:
+                id: "$response.body#/session/id"
+            AssignSessionSlots:
+              operationId: assign_session_slots
+              parameters:
+                id: "$response.body#/session/id"
+            DeleteSession:
+              operationId: delete_session
+              parameters:
+                id: "$response.body#/session/id"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        "429":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+    get:
+      operationId: list_sessions
+      summary: Every session
+      tags: [sessions]
+      responses:
+        "200":
+          description: The sessions, in creation order.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SessionListResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session
+      summary: One session
+      description: State, simulated time, step, progress, achieved real-time factor and failure reason. No round trip to the simulation.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The session.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SessionResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+    delete:
+      operationId: delete_session
+      summary: Stop and forget a session
+      tags: [sessions]
+      responses:
+        "204":
+          description: Stopped and removed.
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/control:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    post:
+      operationId: control_session
+      summary: Start, pause, resume, step, run until, change speed
+      description: |
+        `start` (created → running), `pause` (running → paused), `resume` (paused → running),
+        `step` with `steps` (default 1; runs that many samples, then pauses), `run_until` with
+        `t` (runs to that simulated time, then pauses), `speed` with `speed` (real-time
+        sessions). A move the session's state does not allow (resume while running, anything
+        once finished) is 409 `conflict`; a bad value is 422.
+      tags: [sessions]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/ControlRequest"
+            examples:
+              start:
+                value: { "action": "start" }
+              step:
+                value: { "action": "step", "steps": 100 }
+              run_until:
+                value: { "action": "run_until", "t": 25 }
+      responses:
+        "200":
+          description: The session after the move.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SessionResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "409":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/state:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_state
+      summary: Latest snapshot
+      description: Every vehicle's pose η, velocity ν, actuator output τ, formation error and bounds, parent, communication and fault status.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The snapshot.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/StateResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/telemetry:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_telemetry
+      summary: Recorded telemetry
+      description: |
+        The rows the session keeps (at most `max_samples_kept`, oldest dropped first), one per
+        recorded sample and follower. `format=csv` gives the CLI's `telemetry.csv` columns.
+        Bad query values are 400 `bad_request`.
+      tags: [sessions]
+      parameters:
+        - name: from
+          in: query
+          description: First simulated time, s (inclusive).
+          schema:
+            type: number
+            minimum: 0
+        - name: to
+          in: query
+          description: Last simulated time, s (inclusive).
+          schema:
+            type: number
+            minimum: 0
+        - name: every
+          in: query
+          description: Keep every n-th recorded sample (default 1).
+          schema:
+            type: integer
+            minimum: 1
+            maximum: 4294967295
+        - name: format
+          in: query
+          schema:
+            type: string
+            enum: [json, csv]
+            default: json
+        - name: vehicles
+          in: query
+          description: Comma-separated follower ids; all when absent.
+          schema:
+            type: string
+            pattern: "^[0-9]+(,[0-9]+)*$"
+          example: "2,3"
+      responses:
+        "200":
+          description: The rows.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/TelemetryResponse"
+            text/csv:
+              schema:
+                type: string
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/summary:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_summary
+      summary: Run summary
+      description: The same summary as the CLI's `summary.json`, so far or final; `reconfigurations` lists every tree and formation change.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The summary.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SummaryResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/events:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    post:
+      operationId: inject_session_event
+      summary: Inject an event now or at a later simulated time
+      description: |
+        An event as in a scenario's `events` — `comm_loss`, `comm_restore`, `actuator_fault`,
+        `clear_fault`, `formation_change`, `current`, `recompute_topology` — with an optional `at` (simulated time,
+        s). Without `at` it applies at the current sample: 200 with the log entries it made.
+        With `at` it applies at the first sample boundary at or after it: 202. A time in the
+        past or an unknown vehicle is 422; a session that has ended is 409.
+      tags: [sessions]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/InjectRequest"
+            examples:
+              actuator_fault:
+                value: { "kind": "actuator_fault", "vehicle": 3, "health": [0.6, 0.6, 0.6, 0.8, 0.8, 0.8], "bias": [2, 2, 2, 1, 1, 1] }
+              comm_loss_later:
+                value: { "kind": "comm_loss", "vehicle": 2, "at": 30 }
+      responses:
+        "200":
+          description: Applied now.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/InjectResponse"
+        "202":
+          description: Scheduled for `at`.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/InjectResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "409":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+    get:
+      operationId: list_session_events
+      summary: The event log
+      description: Applied events and the reconfigurations they caused (the initial tree first), and the events still pending.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The log.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/EventLogResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/export:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: export_session
+      summary: Scenario, seed and injected events as one replayable document
+      description: "`{\"replay\": {...}}` — POST it back to `/v1/sessions` as is and the new session repeats this run bit for bit."
+      tags: [sessions]
+      responses:
+        "200":
+          description: The export.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/ExportResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/topology:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_topology
+      summary: The current communication tree
+      tags: [sessions]
+      responses:
+        "200":
+          description: follower id → parent id (0 = leader), and the tree cost.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/TopologyResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/topology/recompute:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    post:
+      operationId: recompute_session_topology
+      summary: Rerun Prim on the current geometry and apply the tree
+      description: Logged as a `recompute` reconfiguration (and exported, so replays repeat it). A session that has ended is 409.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The reconfiguration.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/ReconfigurationResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "409":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/assignment:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    post:
+      operationId: assign_session_slots
+      summary: Hungarian onto new slots, applied on request
+      description: |
+        Assigns the followers in communication to `slots` (relative to the leader, m, NED) at
+        minimum total distance under the scenario's metric. With `"apply": true` the assignment
+        is applied as a `formation_change` at the current sample (then Prim rebuilds the tree)
+        and the reconfiguration is returned in `applied`; applying on an ended session is 409.
+      tags: [sessions]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/AssignmentRequest"
+            examples:
+              paper_new_formation:
+                summary: The paper's four new slots (cost 13 after AUV-1 left).
+                value: { "slots": [[-3, 4, 0], [0, 4, 0], [3, 4, 0], [0, 8, 0]], "apply": true }
+      responses:
+        "200":
+          description: The assignment, and the reconfiguration when applied.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/AssignmentResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "409":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  # --- sessions over REST (end) ---
 components:
   securitySchemes:
     bearerAuth:
       type: http
       scheme: bearer
       description: Required only when the server is started with `AUVSWARM_TOKEN`.
+  parameters:
+    SessionId:
+      name: id
+      in: path
+      required: true
+      description: The session's id (a UUID); anything else names no session (404 `session_not_found`).
+      schema:
+        type: string
+        format: uuid
   responses:
     Error:
       description: An error, as the envelope.
@@ -228,7 +782,9 @@ components:
         `matrix_too_large` 413, `unsupported_media_type` 415, `invalid_input` 422 (wrong
         shape or type, unknown or missing field, bad value), `infeasible` 422,
         `too_many_requests` 429, `internal` 500, `shutting_down` 503, `timeout` 503 (the
-        request ran past its time budget, default 30 s).
+        request ran past its time budget, default 30 s), `session_not_found` 404 (no session
+        has the id, or it is not a UUID), `session_gone` 410 (the session's task has stopped),
+        `busy` 503 (the session's command queue is full; retry).
       enum:
         - malformed_json
         - bad_request
@@ -245,6 +801,9 @@ components:
         - internal
         - shutting_down
         - timeout
+        - session_not_found
+        - session_gone
+        - busy
     ErrorEnvelope:
       type: object
       additionalProperties: false
@@ -363,3 +922,763 @@ components:
         solve_ms:
           description: Wall time of the algorithm alone (parsing and validation excluded), ms.
           type: number
+    # --- sessions over REST (begin) ---
+    Num:
+      description: A number; `null` where the value is not applicable (NaN), e.g. the error of a vehicle out of formation.
+      type: [number, "null"]
+    Vec6:
+      description: Six channels (surge, sway, heave, roll, pitch, yaw, or x, y, z, φ, θ, ψ).
+      type: array
+      items:
+        $ref: "#/components/schemas/Num"
+      minItems: 6
+      maxItems: 6
+    Vec3:
+      type: array
+      items:
+        $ref: "#/components/schemas/Num"
+      minItems: 3
+      maxItems: 3
+    Vec6In:
+      type: array
+      items:
+        type: number
+      minItems: 6
+      maxItems: 6
+    Vec3In:
+      description: x, y, z, m, NED.
+      type: array
+      items:
+        type: number
+      minItems: 3
+      maxItems: 3
+    VehicleId:
+      description: A follower id (0 is the leader).
+      type: integer
+      minimum: 1
+      maximum: 4294967295
+    IdMap:
+      description: follower id (as a string key) → integer (a parent id, or a slot index).
+      type: object
+      additionalProperties:
+        type: integer
+        minimum: 0
+    RunMode:
+      description: "`realtime`: paced against the wall clock at `speed` simulated seconds per wall second (default 1). `fast`: as fast as the CPU allows."
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [kind]
+          properties:
+            kind:
+              const: realtime
+            speed:
+              type: number
+              exclusiveMinimum: 0
+              maximum: 10000
+        - type: object
+          additionalProperties: false
+          required: [kind]
+          properties:
+            kind:
+              const: fast
+    SessionState:
+      type: string
+      enum: [created, running, paused, finished, failed]
+    SessionInfo:
+      type: object
+      additionalProperties: false
+      required: [id, state, scenario, seed, mode, t, step, total_steps, progress, realtime_factor, failure_reason]
+      properties:
+        id:
+          type: string
+          format: uuid
+        state:
+          $ref: "#/components/schemas/SessionState"
+        scenario:
+          description: The scenario's name.
+          type: string
+        seed:
+          type: integer
+          minimum: 0
+        mode:
+          $ref: "#/components/schemas/RunMode"
+        t:
+          description: Simulated time, s.
+          type: number
+        step:
+          description: Samples done.
+          type: integer
+          minimum: 0
+        total_steps:
+          type: integer
+          minimum: 0
+        progress:
+          description: step / total_steps, 0 to 1.
+          type: number
+        realtime_factor:
+          description: Achieved simulated seconds per wall second while running; null before any.
+          type: [number, "null"]
+        failure_reason:
+          type: [string, "null"]
+    SessionResponse:
+      type: object
+      additionalProperties: false
+      required: [session]
+      properties:
+        session:
+          $ref: "#/components/schemas/SessionInfo"
+    SessionListResponse:
+      type: object
+      additionalProperties: false
+      required: [sessions]
+      properties:
+        sessions:
+          type: array
+          items:
+            $ref: "#/components/schemas/SessionInfo"
+    CreateSessionRequest:
+      type: object
+      additionalProperties: false
+      description: Exactly one of `scenario`, `preset` or `replay`.
+      oneOf:
+        - required: [scenario]
+          not: { anyOf: [{ required: [preset] }, { required: [replay] }] }
+        - required: [preset]
+          not: { anyOf: [{ required: [scenario] }, { required: [replay] }] }
+        - required: [replay]
+          not: { anyOf: [{ required: [scenario] }, { required: [preset] }, { required: [seed] }] }
+      properties:
+        scenario:
+          $ref: "#/components/schemas/Scenario"
+        preset:
+          description: A name from `GET /v1/presets`.
+          type: string
+          enum: [paper, paper-literal]
+        replay:
+          $ref: "#/components/schemas/Replay"
+        seed:
+          description: Overrides the scenario's seed.
+          type: integer
+          minimum: 0
+          maximum: 18446744073709551615
+        mode:
+          $ref: "#/components/schemas/RunMode"
+        autostart:
+          description: Start at once (default true).
+          type: boolean
+    Replay:
+      type: object
+      additionalProperties: false
+      required: [scenario]
+      properties:
+        scenario:
+          $ref: "#/components/schemas/Scenario"
+        events:
+          description: Events injected at run time, in the order they applied; `at` is their sample time.
+          type: array
+          items:
+            $ref: "#/components/schemas/ScheduledEvent"
+    ExportResponse:
+      type: object
+      additionalProperties: false
+      required: [replay]
+      properties:
+        replay:
+          $ref: "#/components/schemas/Replay"
+    PresetInfo:
+      type: object
+      additionalProperties: false
+      required: [name, description]
+      properties:
+        name:
+          type: string
+        description:
+          type: string
+    PresetListResponse:
+      type: object
+      additionalProperties: false
+      required: [presets]
+      properties:
+        presets:
+          type: array
+          items:
+            $ref: "#/components/schemas/PresetInfo"
+    PresetResponse:
+      type: object
+      additionalProperties: false
+      required: [scenario]
+      properties:
+        scenario:
+          $ref: "#/components/schemas/Scenario"
+    Scenario:
+      description: A complete scenario; every field but `duration_s` and `followers` has a default. See `api/scenarios/README.md`.
+      type: object
+      additionalProperties: false
+      required: [duration_s, followers]
+      properties:
+        name:
+          type: string
+        duration_s:
+          description: Simulated duration, s (at most `max_duration_s`, default 3600).
+          type: number
+          exclusiveMinimum: 0
+        ts_s:
+          description: Control sample Ts, s.
+          type: number
+          exclusiveMinimum: 0
+        n_sub:
+          description: RK4 sub-steps per sample.
+          type: integer
+          minimum: 1
+          maximum: 1000
+        seed:
+          type: integer
+          minimum: 0
+          maximum: 18446744073709551615
+        vehicle:
+          $ref: "#/components/schemas/VehicleParams"
+        nominal_scale:
+          type: number
+          exclusiveMinimum: 0
+          maximum: 10
+        tau_max:
+          $ref: "#/components/schemas/Vec6In"
+        current:
+          $ref: "#/components/schemas/CurrentParams"
+        external_force:
+          anyOf:
+            - $ref: "#/components/schemas/ExternalForce"
+            - type: "null"
+        leader:
+          $ref: "#/components/schemas/LeaderReference"
+        followers:
+          type: array
+          minItems: 1
+          maxItems: 1000
+          items:
+            $ref: "#/components/schemas/FollowerSpec"
+        tree:
+          $ref: "#/components/schemas/TreeSpec"
+        reconfiguration:
+          $ref: "#/components/schemas/ReconfigurationParams"
+        controller:
+          $ref: "#/components/schemas/ControllerConfig"
+        observer:
+          $ref: "#/components/schemas/EsoParams"
+        events:
+          type: array
+          items:
+            $ref: "#/components/schemas/ScheduledEvent"
+        telemetry:
+          $ref: "#/components/schemas/TelemetryParams"
+    VehicleParams:
+      description: Rigid-body and hydrodynamic parameters (paper Tables 1-2); every field defaults to the paper's vehicle.
+      type: object
+      additionalProperties: false
+      properties:
+        mass: { type: number }
+        inertia: { $ref: "#/components/schemas/Vec3In" }
+        added_mass: { $ref: "#/components/schemas/Vec6In" }
+        damping_linear: { $ref: "#/components/schemas/Vec6In" }
+        damping_quadratic: { $ref: "#/components/schemas/Vec6In" }
+        r_g: { $ref: "#/components/schemas/Vec3In" }
+        r_b: { $ref: "#/components/schemas/Vec3In" }
+        gravity: { type: number }
+        weight: { type: [number, "null"] }
+        buoyancy: { type: [number, "null"] }
+    CurrentParams:
+      description: First-order Gauss–Markov ocean current; every field defaults to the paper's current.
+      type: object
+      additionalProperties: false
+      properties:
+        mu: { type: number }
+        noise_mean: { type: number }
+        noise_variance: { type: number }
+        heading_deg: { type: number }
+        initial_speed: { type: [number, "null"] }
+        discretisation: { type: string, enum: [sample, continuous] }
+        enabled: { type: boolean }
+    ExternalForce:
+      type: object
+      additionalProperties: false
+      properties:
+        amplitude: { $ref: "#/components/schemas/Vec6In" }
+        omega: { $ref: "#/components/schemas/Vec6In" }
+        phase: { $ref: "#/components/schemas/Vec6In" }
+        offset: { $ref: "#/components/schemas/Vec6In" }
+    LeaderReference:
+      description: Per channel `offset + rate·t + amplitude·sin(omega·t + phase)`.
+      type: object
+      additionalProperties: false
+      properties:
+        offset: { $ref: "#/components/schemas/Vec6In" }
+        rate: { $ref: "#/components/schemas/Vec6In" }
+        amplitude: { $ref: "#/components/schemas/Vec6In" }
+        omega: { $ref: "#/components/schemas/Vec6In" }
+        phase: { $ref: "#/components/schemas/Vec6In" }
+    ActuatorFault:
+      type: object
+      additionalProperties: false
+      required: [onset_s, severity, health, bias]
+      properties:
+        onset_s: { type: number, minimum: 0 }
+        severity: { $ref: "#/components/schemas/Vec6In" }
+        health: { $ref: "#/components/schemas/Vec6In" }
+        bias: { $ref: "#/components/schemas/Vec6In" }
+    FollowerSpec:
+      type: object
+      additionalProperties: false
+      required: [id, slot]
+      properties:
+        id:
+          $ref: "#/components/schemas/VehicleId"
+        slot:
+          $ref: "#/components/schemas/Vec3In"
+        initial:
+          type: object
+          additionalProperties: false
+          properties:
+            eta: { $ref: "#/components/schemas/Vec6In" }
+            v: { $ref: "#/components/schemas/Vec6In" }
+        rho0: { type: number, exclusiveMinimum: 0 }
+        tp_s: { type: number, exclusiveMinimum: 0 }
+        fault:
+          anyOf:
+            - $ref: "#/components/schemas/ActuatorFault"
+            - type: "null"
+        vehicle:
+          anyOf:
+            - $ref: "#/components/schemas/VehicleParams"
+            - type: "null"
+        controller:
+          anyOf:
+            - $ref: "#/components/schemas/ControllerConfig"
+            - type: "null"
+    TreeSpec:
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [kind]
+          properties:
+            kind: { const: prim }
+        - type: object
+          additionalProperties: false
+          required: [kind, parents]
+          properties:
+            kind: { const: explicit }
+            parents:
+              $ref: "#/components/schemas/IdMap"
+    ReconfigurationParams:
+      type: object
+      additionalProperties: false
+      properties:
+        metric: { type: string, enum: [slots, measured] }
+        lost_behaviour: { type: string, enum: [drift, hold_command] }
+        rebuild_tree: { type: boolean }
+    ControllerConfig:
+      description: "`{\"kind\": \"ppfntsmc\" | \"ftitsmc\", ...gains}` or `{\"kind\": \"open_loop\", \"tau\": [6]}`; gains default to the `paper` preset (see `docs/control.md`)."
+      type: object
+      required: [kind]
+      properties:
+        kind: { type: string, enum: [ppfntsmc, ftitsmc, open_loop] }
+    EsoParams:
+      description: Fixed-time ESO gains; every field defaults to the `paper` preset.
+      type: object
+      additionalProperties: false
+      properties:
+        c1: { type: number }
+        c2: { type: number }
+        c3: { type: number }
+        a1: { type: number }
+        b1: { type: number }
+        switch_time_s: { type: number }
+        dv: { type: number }
+        e_min: { type: number }
+    TelemetryParams:
+      type: object
+      additionalProperties: false
+      properties:
+        every: { type: integer, minimum: 1, maximum: 4294967295 }
+        observer_settle_s: { type: number }
+        final_window_s: { type: number }
+        max_rows: { type: integer, minimum: 0 }
+    Event:
+      description: Something that happens to the swarm; `at` (simulated time, s) is optional when injecting (absent = now).
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [kind, vehicle]
+          properties:
+            kind: { type: string, enum: [comm_loss, comm_restore, clear_fault] }
+            vehicle: { $ref: "#/components/schemas/VehicleId" }
+            at: { type: number, minimum: 0 }
+        - type: object
+          additionalProperties: false
+          required: [kind, vehicle, health]
+          properties:
+            kind: { const: actuator_fault }
+            vehicle: { $ref: "#/components/schemas/VehicleId" }
+            health:
+              description: Health e_k in (0, 1] per channel.
+              type: array
+              items: { type: number, exclusiveMinimum: 0, maximum: 1 }
+              minItems: 6
+              maxItems: 6
+            bias:
+              description: Bias per channel, N or N·m (default 0).
+              $ref: "#/components/schemas/Vec6In"
+            severity:
+              description: Severity per channel, 1/s, > 0 (default 1).
+              type: array
+              items: { type: number, exclusiveMinimum: 0 }
+              minItems: 6
+              maxItems: 6
+            at: { type: number, minimum: 0 }
+        - type: object
+          additionalProperties: false
+          required: [kind, slots]
+          properties:
+            kind: { const: formation_change }
+            slots:
+              type: array
+              minItems: 1
+              maxItems: 1000
+              items: { $ref: "#/components/schemas/Vec3In" }
+            at: { type: number, minimum: 0 }
+        - type: object
+          additionalProperties: false
+          required: [kind, current]
+          properties:
+            kind: { const: current }
+            current: { $ref: "#/components/schemas/CurrentParams" }
+            at: { type: number, minimum: 0 }
+        - type: object
+          additionalProperties: false
+          required: [kind]
+          properties:
+            kind:
+              const: recompute_topology
+              description: Rerun Prim over the current geometry (what `POST .../topology/recompute` logs, so replays repeat it).
+            at: { type: number, minimum: 0 }
+    ScheduledEvent:
+      description: An event with its time; it takes effect at the first sample boundary at or after `at`.
+      allOf:
+        - $ref: "#/components/schemas/Event"
+        - required: [at]
+    InjectRequest:
+      $ref: "#/components/schemas/Event"
+    InjectResponse:
+      type: object
+      additionalProperties: false
+      required: [step, at, applied, entries]
+      properties:
+        step:
+          description: The sample it applies (or applied) at.
+          type: integer
+          minimum: 0
+        at:
+          description: That sample's simulated time, s.
+          type: number
+        applied:
+          description: True when applied at once; false when waiting for `at`.
+          type: boolean
+        entries:
+          description: The log entries it made when applied at once.
+          type: array
+          items:
+            $ref: "#/components/schemas/LogEntry"
+    ControlRequest:
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [action]
+          properties:
+            action: { type: string, enum: [start, pause, resume] }
+        - type: object
+          additionalProperties: false
+          required: [action]
+          properties:
+            action: { const: step }
+            steps: { type: integer, minimum: 1, maximum: 100000 }
+        - type: object
+          additionalProperties: false
+          required: [action, t]
+          properties:
+            action: { const: run_until }
+            t: { type: number, minimum: 0 }
+        - type: object
+          additionalProperties: false
+          required: [action, speed]
+          properties:
+            action: { const: speed }
+            speed: { type: number, exclusiveMinimum: 0, maximum: 10000 }
+    AssignmentRequest:
+      type: object
+      additionalProperties: false
+      required: [slots]
+      properties:
+        slots:
+          type: array
+          minItems: 1
+          maxItems: 1000
+          items: { $ref: "#/components/schemas/Vec3In" }
+        apply:
+          description: Apply it as a formation change now (default false).
+          type: boolean
+    SlotAssignment:
+      type: object
+      additionalProperties: false
+      required: [slot_of, unassigned, cost]
+      properties:
+        slot_of:
+          description: follower id → index of its slot (0-based, in request order).
+          $ref: "#/components/schemas/IdMap"
+        unassigned:
+          type: array
+          items: { type: integer, minimum: 0 }
+        cost:
+          description: Total distance, m.
+          type: number
+    AssignmentResponse:
+      type: object
+      additionalProperties: false
+      required: [assignment, applied]
+      properties:
+        assignment:
+          $ref: "#/components/schemas/SlotAssignment"
+        applied:
+          anyOf:
+            - $ref: "#/components/schemas/Reconfiguration"
+            - type: "null"
+    Tree:
+      type: object
+      additionalProperties: false
+      required: [parent, cost]
+      properties:
+        parent:
+          $ref: "#/components/schemas/IdMap"
+        cost:
+          description: Sum of edge weights, m.
+          type: number
+    TopologyResponse:
+      type: object
+      additionalProperties: false
+      required: [topology]
+      properties:
+        topology:
+          $ref: "#/components/schemas/Tree"
+    Reconfiguration:
+      type: object
+      additionalProperties: false
+      required: [t, cause, parent, tree_cost]
+      properties:
+        t: { type: number }
+        cause:
+          type: string
+          description: "`initial`, `comm_loss`, `comm_restore`, `formation_change` or `recompute`."
+        vehicle: { type: integer, minimum: 0 }
+        parent: { $ref: "#/components/schemas/IdMap" }
+        tree_cost: { type: number }
+        assignment: { $ref: "#/components/schemas/IdMap" }
+        assignment_cost: { type: number }
+        unassigned:
+          type: array
+          items: { type: integer, minimum: 0 }
+    ReconfigurationResponse:
+      type: object
+      additionalProperties: false
+      required: [reconfiguration]
+      properties:
+        reconfiguration:
+          $ref: "#/components/schemas/Reconfiguration"
+    LogEntry:
+      description: An applied event (`event`) or a reconfiguration it caused (`reconfiguration`).
+      type: object
+      additionalProperties: false
+      required: [t, step, injected]
+      properties:
+        t: { type: number }
+        step: { type: integer, minimum: 0 }
+        event:
+          $ref: "#/components/schemas/Event"
+        reconfiguration:
+          $ref: "#/components/schemas/Reconfiguration"
+        injected:
+          description: True for events injected at run time.
+          type: boolean
+    EventLogResponse:
+      type: object
+      additionalProperties: false
+      required: [events, pending]
+      properties:
+        events:
+          type: array
+          items:
+            $ref: "#/components/schemas/LogEntry"
+        pending:
+          type: array
+          items:
+            $ref: "#/components/schemas/ScheduledEvent"
+    SimStatus:
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [state]
+          properties:
+            state: { type: string, enum: [running, finished] }
+        - type: object
+          additionalProperties: false
+          required: [state, reason]
+          properties:
+            state: { const: failed }
+            reason: { type: string }
+    VehicleSnapshot:
+      type: object
+      additionalProperties: false
+      required: [id, eta, v, tau, error, lower, upper, parent, comm, slot, triggered, faulted]
+      properties:
+        id: { type: integer, minimum: 0 }
+        eta: { description: "Pose η: x, y, z (m, NED), φ, θ, ψ (rad).", $ref: "#/components/schemas/Vec6" }
+        v: { description: "Body velocity ν: u, v, w (m/s), p, q, r (rad/s).", $ref: "#/components/schemas/Vec6" }
+        tau: { description: "Actuator output, N and N·m, body frame.", $ref: "#/components/schemas/Vec6" }
+        error:
+          description: Formation error z₁; null while out of formation.
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        lower:
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        upper:
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        parent:
+          description: Parent id (0 = leader); null when out of the tree.
+          type: [integer, "null"]
+          minimum: 0
+        comm: { type: boolean }
+        slot:
+          anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        triggered:
+          type: array
+          items: { type: boolean }
+          minItems: 6
+          maxItems: 6
+        faulted: { type: boolean }
+    Snapshot:
+      type: object
+      additionalProperties: false
+      required: [t, step, total_steps, status, leader, current, vehicles]
+      properties:
+        t: { type: number }
+        step: { type: integer, minimum: 0 }
+        total_steps: { type: integer, minimum: 0 }
+        status: { $ref: "#/components/schemas/SimStatus" }
+        leader: { $ref: "#/components/schemas/Vec6" }
+        current: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
+        vehicles:
+          type: array
+          items: { $ref: "#/components/schemas/VehicleSnapshot" }
+    StateResponse:
+      type: object
+      additionalProperties: false
+      required: [state]
+      properties:
+        state:
+          $ref: "#/components/schemas/Snapshot"
+    TelemetryRow:
+      type: object
+      additionalProperties: false
+      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
+      properties:
+        t: { type: number }
+        vehicle: { type: integer, minimum: 0 }
+        eta: { $ref: "#/components/schemas/Vec6" }
+        v: { $ref: "#/components/schemas/Vec6" }
+        x2_hat: { $ref: "#/components/schemas/Vec6" }
+        dl_true: { $ref: "#/components/schemas/Vec6" }
+        dl_hat: { $ref: "#/components/schemas/Vec6" }
+        z1: { $ref: "#/components/schemas/Vec6" }
+        rho: { $ref: "#/components/schemas/Vec6" }
+        lower: { $ref: "#/components/schemas/Vec6" }
+        upper: { $ref: "#/components/schemas/Vec6" }
+        s: { $ref: "#/components/schemas/Vec6" }
+        u: { $ref: "#/components/schemas/Vec6" }
+        tau_cmd: { $ref: "#/components/schemas/Vec6" }
+        tau_act: { $ref: "#/components/schemas/Vec6" }
+        triggered: { description: "Bit k set when channel k's trigger fired.", type: integer, minimum: 0, maximum: 255 }
+        parent: { type: [integer, "null"], minimum: 0 }
+        active: { type: boolean }
+        vc: { $ref: "#/components/schemas/Vec3" }
+    TelemetryResponse:
+      type: object
+      additionalProperties: false
+      required: [telemetry]
+      properties:
+        telemetry:
+          type: array
+          items: { $ref: "#/components/schemas/TelemetryRow" }
+    PhaseSummary:
+      type: object
+      additionalProperties: false
+      required: [start_s, end_s, settling_time_s, overshoot_percent]
+      properties:
+        start_s: { $ref: "#/components/schemas/Num" }
+        end_s: { $ref: "#/components/schemas/Num" }
+        settling_time_s: { $ref: "#/components/schemas/Num" }
+        overshoot_percent: { $ref: "#/components/schemas/Num" }
+    FollowerSummary:
+      type: object
+      additionalProperties: false
+      required: [id, active_until_s, bound_violations, max_abs_error_last_10s, settling_time_s, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
+      properties:
+        id: { type: integer, minimum: 0 }
+        active_until_s: { $ref: "#/components/schemas/Num" }
+        bound_violations: { type: integer, minimum: 0 }
+        max_abs_error_last_10s:
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        settling_time_s: { $ref: "#/components/schemas/Num" }
+        phases:
+          type: array
+          items: { $ref: "#/components/schemas/PhaseSummary" }
+        max_abs_tau: { $ref: "#/components/schemas/Vec6" }
+        saturated_fraction: { $ref: "#/components/schemas/Vec6" }
+        triggers:
+          type: array
+          items: { type: integer, minimum: 0 }
+          minItems: 6
+          maxItems: 6
+        trigger_ratio: { $ref: "#/components/schemas/Vec6" }
+        min_inter_event_s: { $ref: "#/components/schemas/Num" }
+        max_inter_event_s: { $ref: "#/components/schemas/Num" }
+        observer_rms_error:
+          type: object
+          additionalProperties: false
+          required: [velocity, disturbance]
+          properties:
+            velocity: { $ref: "#/components/schemas/Vec6" }
+            disturbance: { $ref: "#/components/schemas/Vec6" }
+        disturbance_rms: { $ref: "#/components/schemas/Vec6" }
+    Summary:
+      type: object
+      additionalProperties: false
+      required: [scenario, controller, seed, duration_s, samples, wall_time_s, status, followers, reconfigurations]
+      properties:
+        scenario: { type: string }
+        controller: { type: string }
+        seed: { type: integer, minimum: 0 }
+        duration_s: { type: number }
+        samples: { type: integer, minimum: 0 }
+        wall_time_s: { $ref: "#/components/schemas/Num" }
+        status: { $ref: "#/components/schemas/SimStatus" }
+        followers:
+          type: array
+          items: { $ref: "#/components/schemas/FollowerSummary" }
+        reconfigurations:
+          type: array
+          items: { $ref: "#/components/schemas/Reconfiguration" }
+    SummaryResponse:
+      type: object
+      additionalProperties: false
+      required: [summary]
+      properties:
+        summary:
+          $ref: "#/components/schemas/Summary"
+    # --- sessions over REST (end) ---

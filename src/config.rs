@@ -4,6 +4,8 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use crate::session::SessionLimits;
+
 /// Default listen address: loopback only, so a bare `cargo run` never exposes the service.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 /// Default request-body limit for every route but the standalone algorithms: 1 MiB.
@@ -84,6 +86,26 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_SHUTDOWN_TIMEOUT_SECS", default_value_t = DEFAULT_SHUTDOWN_TIMEOUT_SECS)]
     pub shutdown_timeout_secs: f64,
 
+    /// Sessions that may exist at once; creating one more is 429.
+    #[arg(long, env = "AUVSWARM_MAX_SESSIONS", default_value_t = SessionLimits::default().max_sessions)]
+    pub max_sessions: usize,
+
+    /// Followers a session's scenario may have; more is 422 naming `followers`.
+    #[arg(long, env = "AUVSWARM_MAX_FOLLOWERS", default_value_t = SessionLimits::default().max_followers)]
+    pub max_followers: usize,
+
+    /// Simulated duration a session's scenario may ask for, s; more is 422 naming `duration_s`.
+    #[arg(long, env = "AUVSWARM_MAX_DURATION_S", default_value_t = SessionLimits::default().max_duration_s)]
+    pub max_duration_s: f64,
+
+    /// Telemetry rows a session keeps (the oldest are dropped first).
+    #[arg(long, env = "AUVSWARM_MAX_SAMPLES_KEPT", default_value_t = SessionLimits::default().max_samples_kept)]
+    pub max_samples_kept: usize,
+
+    /// Stream subscribers a session may have at once.
+    #[arg(long, env = "AUVSWARM_MAX_SUBSCRIBERS", default_value_t = SessionLimits::default().max_subscribers)]
+    pub max_subscribers: usize,
+
     /// Log format (the level comes from `RUST_LOG`, default `info`).
     #[arg(long, env = "AUVSWARM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -105,6 +127,11 @@ impl Default for Config {
             request_timeout_secs: DEFAULT_REQUEST_TIMEOUT_SECS,
             drain_secs: DEFAULT_DRAIN_SECS,
             shutdown_timeout_secs: DEFAULT_SHUTDOWN_TIMEOUT_SECS,
+            max_sessions: SessionLimits::default().max_sessions,
+            max_followers: SessionLimits::default().max_followers,
+            max_duration_s: SessionLimits::default().max_duration_s,
+            max_samples_kept: SessionLimits::default().max_samples_kept,
+            max_subscribers: SessionLimits::default().max_subscribers,
             log_format: LogFormat::Text,
         }
     }
@@ -129,6 +156,17 @@ impl Config {
     /// Bound on the graceful shutdown.
     pub fn shutdown_timeout(&self) -> Duration {
         secs(self.shutdown_timeout_secs)
+    }
+
+    /// The session limits these settings give.
+    pub fn session_limits(&self) -> SessionLimits {
+        SessionLimits {
+            max_sessions: self.max_sessions,
+            max_followers: self.max_followers,
+            max_duration_s: self.max_duration_s,
+            max_samples_kept: self.max_samples_kept,
+            max_subscribers: self.max_subscribers,
+        }
     }
 }
 
@@ -182,6 +220,11 @@ mod tests {
         assert_eq!(parsed.max_concurrent_solves, default.max_concurrent_solves);
         assert_eq!(parsed.request_timeout_secs, default.request_timeout_secs);
         assert_eq!(parsed.log_format, default.log_format);
+        assert_eq!(parsed.max_sessions, default.max_sessions);
+        assert_eq!(parsed.max_followers, default.max_followers);
+        assert_eq!(parsed.max_duration_s, default.max_duration_s);
+        assert_eq!(parsed.max_samples_kept, default.max_samples_kept);
+        assert_eq!(parsed.max_subscribers, default.max_subscribers);
     }
 
     #[test]

@@ -7,6 +7,7 @@ use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 
 use crate::core::error::SimError;
+use crate::session::SessionError;
 
 /// Stable machine-readable error codes; clients match on these, so never rename one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,11 +42,17 @@ pub enum ErrorCode {
     ShuttingDown,
     /// 503: the request ran past its time budget.
     Timeout,
+    /// 404: no session has this id (or the id is not a UUID).
+    SessionNotFound,
+    /// 410: the session's actor has stopped; the session can no longer answer.
+    SessionGone,
+    /// 503: the session's command queue is full; retry shortly.
+    Busy,
 }
 
 impl ErrorCode {
     /// Every code, in the order the spec's `ErrorCode` enum lists them.
-    pub const ALL: [ErrorCode; 15] = [
+    pub const ALL: [ErrorCode; 18] = [
         ErrorCode::MalformedJson,
         ErrorCode::BadRequest,
         ErrorCode::Unauthorized,
@@ -61,6 +68,9 @@ impl ErrorCode {
         ErrorCode::Internal,
         ErrorCode::ShuttingDown,
         ErrorCode::Timeout,
+        ErrorCode::SessionNotFound,
+        ErrorCode::SessionGone,
+        ErrorCode::Busy,
     ];
 
     /// The code as sent in the envelope.
@@ -81,6 +91,9 @@ impl ErrorCode {
             ErrorCode::Internal => "internal",
             ErrorCode::ShuttingDown => "shutting_down",
             ErrorCode::Timeout => "timeout",
+            ErrorCode::SessionNotFound => "session_not_found",
+            ErrorCode::SessionGone => "session_gone",
+            ErrorCode::Busy => "busy",
         }
     }
 
@@ -98,6 +111,9 @@ impl ErrorCode {
             ErrorCode::TooManyRequests => StatusCode::TOO_MANY_REQUESTS,
             ErrorCode::Internal => StatusCode::INTERNAL_SERVER_ERROR,
             ErrorCode::ShuttingDown | ErrorCode::Timeout => StatusCode::SERVICE_UNAVAILABLE,
+            ErrorCode::SessionNotFound => StatusCode::NOT_FOUND,
+            ErrorCode::SessionGone => StatusCode::GONE,
+            ErrorCode::Busy => StatusCode::SERVICE_UNAVAILABLE,
         }
     }
 
@@ -113,6 +129,7 @@ impl ErrorCode {
             StatusCode::UNSUPPORTED_MEDIA_TYPE => ErrorCode::UnsupportedMediaType,
             StatusCode::UNPROCESSABLE_ENTITY => ErrorCode::InvalidInput,
             StatusCode::TOO_MANY_REQUESTS => ErrorCode::TooManyRequests,
+            StatusCode::GONE => ErrorCode::SessionGone,
             // Handlers send `shutting_down` with its own envelope; a bare 503 can only come
             // from the timeout layer.
             StatusCode::REQUEST_TIMEOUT
@@ -175,6 +192,30 @@ impl From<SimError> for ApiError {
             SimError::Infeasible(m) => ApiError::new(ErrorCode::Infeasible, m),
             // Numerical failures end a session; reaching a request handler means a bug.
             SimError::Singular { .. } | SimError::Diverged(_) => ApiError::internal(e),
+        }
+    }
+}
+
+impl From<SessionError> for ApiError {
+    fn from(e: SessionError) -> Self {
+        match e {
+            SessionError::NotFound => ApiError::new(ErrorCode::SessionNotFound, "no such session"),
+            SessionError::Conflict(m) => ApiError::new(ErrorCode::Conflict, m),
+            // A run that failed numerically refuses further work on its state: a conflict
+            // with the session, not a server bug.
+            SessionError::Invalid(e @ (SimError::Singular { .. } | SimError::Diverged(_))) => {
+                ApiError::new(ErrorCode::Conflict, format!("the run has failed: {e}"))
+            }
+            SessionError::Invalid(e) => e.into(),
+            SessionError::LimitReached(m) => ApiError::new(ErrorCode::TooManyRequests, m),
+            SessionError::Busy => ApiError::new(
+                ErrorCode::Busy,
+                "the session's command queue is full; retry shortly",
+            ),
+            SessionError::Gone => ApiError::new(
+                ErrorCode::SessionGone,
+                "the session has stopped and can no longer answer",
+            ),
         }
     }
 }
@@ -243,6 +284,7 @@ mod tests {
             ErrorCode::TooManyRequests,
             ErrorCode::Internal,
             ErrorCode::Timeout,
+            ErrorCode::SessionGone,
         ] {
             assert_eq!(ErrorCode::for_status(code.status()), code, "{code:?}");
         }

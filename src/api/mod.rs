@@ -9,6 +9,8 @@ pub mod metrics;
 pub mod middleware;
 pub mod ops;
 pub mod routes;
+pub mod session_metrics;
+pub mod sessions;
 pub mod state;
 
 pub use error::{ApiError, ErrorCode};

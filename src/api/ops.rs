@@ -1,4 +1,5 @@
-//! Operational routes: liveness, readiness, Prometheus metrics and the OpenAPI document.
+//! Operational routes: liveness, readiness, Prometheus metrics (sessions included) and the
+//! OpenAPI document.
 
 use axum::extract::State;
 use axum::http::{HeaderValue, header};
@@ -39,7 +40,8 @@ pub async fn readyz(State(state): State<AppState>) -> Result<ApiJson<StatusRespo
 
 /// `GET /metrics`: Prometheus text exposition.
 pub async fn metrics(State(state): State<AppState>) -> Response {
-    let body = state.metrics().render(state.gauges());
+    let mut body = state.metrics().render(state.gauges());
+    state.session_metrics().render(state.sessions(), &mut body);
     (
         [(
             header::CONTENT_TYPE,

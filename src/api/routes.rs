@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, middleware, ops};
+use super::{algorithms, middleware, ops, sessions};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -106,6 +106,120 @@ fn table() -> Vec<Route> {
             Matrix,
             algorithms::hungarian,
         ),
+        // --- sessions over REST (begin) ---
+        route(
+            Method::GET,
+            "/v1/presets",
+            Token,
+            Default,
+            sessions::list_presets,
+        ),
+        route(
+            Method::GET,
+            "/v1/presets/{name}",
+            Token,
+            Default,
+            sessions::get_preset,
+        ),
+        route(
+            Method::POST,
+            "/v1/sessions",
+            Token,
+            Default,
+            sessions::create_session,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions",
+            Token,
+            Default,
+            sessions::list_sessions,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}",
+            Token,
+            Default,
+            sessions::get_session,
+        ),
+        route(
+            Method::DELETE,
+            "/v1/sessions/{id}",
+            Token,
+            Default,
+            sessions::delete_session,
+        ),
+        route(
+            Method::POST,
+            "/v1/sessions/{id}/control",
+            Token,
+            Default,
+            sessions::control_session,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/state",
+            Token,
+            Default,
+            sessions::get_session_state,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/telemetry",
+            Token,
+            Default,
+            sessions::get_session_telemetry,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/summary",
+            Token,
+            Default,
+            sessions::get_session_summary,
+        ),
+        route(
+            Method::POST,
+            "/v1/sessions/{id}/events",
+            Token,
+            Default,
+            sessions::inject_session_event,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/events",
+            Token,
+            Default,
+            sessions::list_session_events,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/export",
+            Token,
+            Default,
+            sessions::export_session,
+        ),
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/topology",
+            Token,
+            Default,
+            sessions::get_session_topology,
+        ),
+        route(
+            Method::POST,
+            "/v1/sessions/{id}/topology/recompute",
+            Token,
+            Default,
+            sessions::recompute_session_topology,
+        ),
+        route(
+            Method::POST,
+            "/v1/sessions/{id}/assignment",
+            Token,
+            Default,
+            sessions::assign_session_slots,
+        ),
+        // --- sessions over REST (end) ---
     ]
 }
 

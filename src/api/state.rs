@@ -1,6 +1,6 @@
 //! `AppState`: what every handler shares — configuration, readiness, the shutdown token,
-//! the task tracker for work that must be drained on shutdown, metrics, and the permits
-//! that bound concurrent CPU-heavy solves.
+//! the task tracker for work that must be drained on shutdown, metrics, the permits
+//! that bound concurrent CPU-heavy solves, and the session registry.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,7 +10,9 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 use super::metrics::{Gauges, Metrics};
+use super::session_metrics::SessionMetrics;
 use crate::config::Config;
+use crate::session::SessionManager;
 
 /// Shared, cheaply cloned server state.
 #[derive(Clone)]
@@ -25,20 +27,30 @@ struct Inner {
     tasks: TaskTracker,
     metrics: Metrics,
     solve_permits: Arc<Semaphore>,
+    sessions: SessionManager,
+    session_metrics: SessionMetrics,
 }
 
 impl AppState {
-    /// Fresh state for `config`: ready, no tasks.
+    /// Fresh state for `config`: ready, no tasks, no sessions.
     pub fn new(config: Config) -> Self {
         let permits = config.max_concurrent_solves.max(1);
+        let shutdown = CancellationToken::new();
+        let tasks = TaskTracker::new();
+        // Sessions run as tracked tasks under the shutdown token: cancelling it stops
+        // them all, and shutdown waits (bounded) for the tracker.
+        let sessions =
+            SessionManager::new(config.session_limits(), tasks.clone(), shutdown.clone());
         AppState {
             inner: Arc::new(Inner {
                 config,
                 ready: AtomicBool::new(true),
-                shutdown: CancellationToken::new(),
-                tasks: TaskTracker::new(),
+                shutdown,
+                tasks,
                 metrics: Metrics::default(),
                 solve_permits: Arc::new(Semaphore::new(permits)),
+                sessions,
+                session_metrics: SessionMetrics::default(),
             }),
         }
     }
@@ -76,6 +88,16 @@ impl AppState {
     /// Permits bounding concurrent large solves.
     pub fn solve_permits(&self) -> &Arc<Semaphore> {
         &self.inner.solve_permits
+    }
+
+    /// The session registry.
+    pub fn sessions(&self) -> &SessionManager {
+        &self.inner.sessions
+    }
+
+    /// Session counters that outlive deleted sessions.
+    pub fn session_metrics(&self) -> &SessionMetrics {
+        &self.inner.session_metrics
     }
 
     /// Gauges read at scrape time.

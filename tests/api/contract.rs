@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use auvswarm::api::{Access, ErrorCode, route_specs};
 use serde_json::{Value, json};
 
-fn spec() -> Value {
+pub fn spec() -> Value {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/openapi.yaml")).unwrap();
     serde_yaml_ng::from_str(&text).expect("openapi.yaml is YAML")
@@ -98,7 +98,7 @@ fn spec_error_codes_are_the_servers() {
 /// inside the whole spec: the spec itself is the root resource, with a `$ref` added at the
 /// top (2020-12 allows `$ref` beside other keywords, and unknown keywords such as `paths`
 /// are ignored).
-fn validator(spec: &Value, pointer: &str) -> jsonschema::Validator {
+pub fn validator(spec: &Value, pointer: &str) -> jsonschema::Validator {
     let mut root = spec.clone();
     let obj = root.as_object_mut().unwrap();
     obj.insert(
@@ -109,7 +109,7 @@ fn validator(spec: &Value, pointer: &str) -> jsonschema::Validator {
     jsonschema::validator_for(&root).unwrap_or_else(|e| panic!("{pointer}: {e}"))
 }
 
-fn assert_valid(v: &jsonschema::Validator, instance: &Value, what: &str) {
+pub fn assert_valid(v: &jsonschema::Validator, instance: &Value, what: &str) {
     let errors: Vec<String> = v
         .iter_errors(instance)
         .map(|e| format!("{} at {}", e, e.instance_path()))
@@ -128,6 +128,34 @@ fn the_validator_rejects_what_the_server_rejects() {
     assert!(!v.is_valid(&json!({})));
     let v = validator(&spec, "#/components/schemas/PrimRequest");
     assert!(!v.is_valid(&json!({"positions": [[0, 0]]})));
+    // Sessions: exactly one source, no seed beside a replay, no unknown fields.
+    let v = validator(&spec, "#/components/schemas/CreateSessionRequest");
+    assert!(v.is_valid(&json!({"preset": "paper", "mode": {"kind": "fast"}})));
+    assert!(!v.is_valid(&json!({})));
+    assert!(!v.is_valid(&json!({"preset": "paper", "colour": 1})));
+    assert!(
+        !v.is_valid(&json!({"preset": "paper", "scenario": {"duration_s": 1, "followers": []}}))
+    );
+    assert!(!v.is_valid(&json!({"preset": "paper", "mode": {"kind": "fast", "speed": 2}})));
+    let v = validator(&spec, "#/components/schemas/ControlRequest");
+    assert!(v.is_valid(&json!({"action": "step"})));
+    assert!(!v.is_valid(&json!({"action": "start", "steps": 2})));
+    assert!(!v.is_valid(&json!({"action": "run_until"})));
+    let v = validator(&spec, "#/components/schemas/InjectRequest");
+    assert!(v.is_valid(&json!({"kind": "comm_loss", "vehicle": 2})));
+    assert!(!v.is_valid(&json!({"kind": "comm_loss", "vehicle": 2, "x": 1})));
+    assert!(
+        !v.is_valid(&json!({"kind": "actuator_fault", "vehicle": 2, "health": [0, 1, 1, 1, 1, 1]}))
+    );
+    let v = validator(&spec, "#/components/schemas/ScheduledEvent");
+    assert!(!v.is_valid(&json!({"kind": "comm_loss", "vehicle": 2})));
+}
+
+/// Asserts `body` validates against the spec's schema `name` (responses in other tests).
+pub fn assert_matches_schema(name: &str, body: &Value) {
+    let spec = spec();
+    let v = validator(&spec, &format!("#/components/schemas/{name}"));
+    assert_valid(&v, body, name);
 }
 
 #[test]
@@ -202,4 +230,22 @@ fn glob() {
     assert!(glob_match("prim-*.json", "prim-paper.json"));
     assert!(!glob_match("prim-*.json", "hungarian-paper.json"));
     assert!(glob_match("*", ""));
+}
+
+#[test]
+fn the_scenario_files_validate_against_the_scenario_schema() {
+    // The schema must accept every scenario the server accepts, or schema-driven clients
+    // (and fuzzers) would be told real scenarios are invalid.
+    let spec = spec();
+    let v = validator(&spec, "#/components/schemas/Scenario");
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/api/scenarios");
+    for name in ["paper.json", "open-loop.json"] {
+        let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
+        let instance: Value = serde_json::from_str(&text).unwrap();
+        assert_valid(&v, &instance, name);
+    }
+    for name in auvswarm::core::scenario::PRESETS {
+        let s = auvswarm::core::scenario::preset(name).unwrap();
+        assert_valid(&v, &serde_json::to_value(&s).unwrap(), name);
+    }
 }

@@ -8,4 +8,5 @@ mod auth;
 mod contract;
 mod errors;
 mod ops;
+mod sessions;
 mod shutdown;
