@@ -319,6 +319,30 @@ paths:
               operationId: assign_session_slots
               parameters:
                 id: "$response.body#/session/id"
+            GetSessionTelemetry:
+              operationId: get_session_telemetry
+              parameters:
+                id: "$response.body#/session/id"
+            GetSessionSummary:
+              operationId: get_session_summary
+              parameters:
+                id: "$response.body#/session/id"
+            ListSessionEvents:
+              operationId: list_session_events
+              parameters:
+                id: "$response.body#/session/id"
+            ExportSession:
+              operationId: export_session
+              parameters:
+                id: "$response.body#/session/id"
+            GetSessionTopology:
+              operationId: get_session_topology
+              parameters:
+                id: "$response.body#/session/id"
+            RecomputeSessionTopology:
+              operationId: recompute_session_topology
+              parameters:
+                id: "$response.body#/session/id"
             DeleteSession:
               operationId: delete_session
               parameters:

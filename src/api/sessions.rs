@@ -705,6 +705,12 @@ pub async fn inject_session_event(
     }
     // Everything but the vehicle id is checked here, before the session is asked, so a bad
     // event is 422 whatever state the session is in (the session checks the id).
+    if req.event.vehicle() == Some(0) {
+        return Err(invalid(
+            "event.vehicle",
+            "0 is the leader's id, not a follower's",
+        ));
+    }
     let own: BTreeSet<u32> = req.event.vehicle().into_iter().collect();
     req.event.validate("event", &own)?;
     let handle = session(&state, id)?;

@@ -593,6 +593,7 @@ async fn every_bad_input_class_is_a_4xx_with_the_envelope() {
     let events = format!("/v1/sessions/{id}/events");
     for body in [
         json!({"kind": "comm_loss", "vehicle": 9}),
+        json!({"kind": "comm_loss", "vehicle": 0}),
         json!({"kind": "comm_loss"}),
         json!({"kind": "teleport", "vehicle": 1}),
         json!({"kind": "comm_loss", "vehicle": 1, "at": -1}),
