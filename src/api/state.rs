@@ -1,5 +1,5 @@
 //! `AppState`: what every handler shares — configuration, readiness, the shutdown token,
-//! the task tracker for work that must be drained on shutdown, metrics, and the permits
+//! the task tracker for work that must be drained on shutdown, metrics, the permits
 //! that bound concurrent CPU-heavy solves, and the session registry.
 
 use std::sync::Arc;
@@ -10,6 +10,7 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 use super::metrics::{Gauges, Metrics};
+use super::session_metrics::SessionMetrics;
 use crate::config::Config;
 use crate::session::SessionManager;
 
@@ -27,10 +28,11 @@ struct Inner {
     metrics: Metrics,
     solve_permits: Arc<Semaphore>,
     sessions: SessionManager,
+    session_metrics: SessionMetrics,
 }
 
 impl AppState {
-    /// Fresh state for `config`: ready, no tasks.
+    /// Fresh state for `config`: ready, no tasks, no sessions.
     pub fn new(config: Config) -> Self {
         let permits = config.max_concurrent_solves.max(1);
         let shutdown = CancellationToken::new();
@@ -45,9 +47,10 @@ impl AppState {
                 ready: AtomicBool::new(true),
                 shutdown,
                 tasks,
-                sessions,
                 metrics: Metrics::default(),
                 solve_permits: Arc::new(Semaphore::new(permits)),
+                sessions,
+                session_metrics: SessionMetrics::default(),
             }),
         }
     }
@@ -90,6 +93,11 @@ impl AppState {
     /// Permits bounding concurrent large solves.
     pub fn solve_permits(&self) -> &Arc<Semaphore> {
         &self.inner.solve_permits
+    }
+
+    /// Session counters that outlive deleted sessions.
+    pub fn session_metrics(&self) -> &SessionMetrics {
+        &self.inner.session_metrics
     }
 
     /// Gauges read at scrape time.

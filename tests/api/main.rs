@@ -8,5 +8,6 @@ mod auth;
 mod contract;
 mod errors;
 mod ops;
+mod sessions;
 mod shutdown;
 mod stream;
