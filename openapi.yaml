@@ -832,6 +832,45 @@ paths:
         default:
           $ref: "#/components/responses/Error"
   # --- sessions over REST (end) ---
+  # --- recording & foxglove (begin) ---
+  /v1/sessions/{id}/recording.mcap:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_recording
+      summary: The session as an MCAP recording (Foxglove)
+      description: |
+        The session's kept telemetry (at most `max_samples_kept` rows) and its event log as
+        an MCAP file with JSON messages and JSON Schemas, one channel per signal group:
+        `/auvswarm/state`, `/auvswarm/control`, `/auvswarm/observer`, `/auvswarm/triggers`,
+        `/auvswarm/events`, and Foxglove's `/tf` (`foxglove.FrameTransforms`) and `/scene`
+        (`foxglove.SceneUpdate`). Log times are simulated time in ns. A metadata record
+        `auvswarm` holds the scenario (JSON), the seed, the injected events and the version.
+        A running session is recorded up to its latest kept sample. The same scenario, seed
+        and events give the same bytes. The layout is documented in `docs/recordings.md`.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The recording, as an attachment.
+          headers:
+            Content-Disposition:
+              description: "`attachment; filename=\"auvswarm-<scenario>-<id>.mcap\"`"
+              schema:
+                type: string
+          content:
+            application/octet-stream:
+              schema:
+                type: string
+                format: binary
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  # --- recording & foxglove (end) ---
 components:
   securitySchemes:
     bearerAuth:

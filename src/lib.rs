@@ -2,13 +2,16 @@
 //! fault-tolerant formation control (Wang et al., J. Mar. Sci. Eng. 2025, 13, 2249).
 //!
 //! `core` holds the deterministic science (plant, observer, controllers, graph
-//! algorithms, engine); `cli` the headless command line on top of it.
+//! algorithms, engine); `cli` the headless command line on top of it; `signals` the topic
+//! layout shared by MCAP recordings (`recording`) and the Foxglove live stream.
 
 pub mod algorithms;
 pub mod api;
 pub mod cli;
 pub mod config;
 pub mod core;
+pub mod recording;
 pub mod server;
 pub mod session;
+pub mod signals;
 pub mod telemetry;

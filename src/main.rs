@@ -60,6 +60,9 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+        /// Also write the run as an MCAP recording (Foxglove) to this file.
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
     },
     /// Print a built-in scenario as JSON (without a name: list the presets).
     Scenario {
@@ -93,6 +96,7 @@ fn main() {
             seed,
             compare,
             quiet,
+            mcap,
         }) => {
             let opts = auvswarm::cli::run::RunOptions {
                 scenario,
@@ -101,6 +105,7 @@ fn main() {
                 seed,
                 compare,
                 quiet,
+                mcap,
             };
             match auvswarm::cli::run::run_command(&opts) {
                 Ok(code) => code,

@@ -8,6 +8,7 @@ pub mod extract;
 pub mod metrics;
 pub mod middleware;
 pub mod ops;
+pub mod recording;
 pub mod routes;
 pub mod session_metrics;
 pub mod sessions;

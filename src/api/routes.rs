@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, middleware, ops, sessions, stream};
+use super::{algorithms, middleware, ops, recording, sessions, stream};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -228,6 +228,15 @@ fn table() -> Vec<Route> {
             Default,
             stream::stream_session,
         ),
+        // --- recording & foxglove (begin) ---
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/recording.mcap",
+            Token,
+            Default,
+            recording::get_session_recording,
+        ),
+        // --- recording & foxglove (end) ---
     ]
 }
 

@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub compare: bool,
     /// No progress bar.
     pub quiet: bool,
+    /// Also write the run as an MCAP recording to this file.
+    pub mcap: Option<PathBuf>,
 }
 
 /// Loads a scenario from a preset name or a JSON file.
@@ -116,6 +118,9 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
     let mut summary = sim.summary();
     summary.wall_time_s = Some(wall);
     write_outputs(&opts.out, &sim, &summary)?;
+    if let Some(path) = &opts.mcap {
+        crate::recording::write_file(path, &sim)?;
+    }
     print!("{}", summary_table(&summary, sim.sample_time()));
     if opts.compare {
         let other = match scenario.controller {

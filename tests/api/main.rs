@@ -8,6 +8,7 @@ mod auth;
 mod contract;
 mod errors;
 mod ops;
+mod recording;
 mod sessions;
 mod shutdown;
 mod stream;
