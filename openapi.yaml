@@ -870,6 +870,69 @@ paths:
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/foxglove:
+    get:
+      operationId: foxglove_session
+      summary: Live session over the Foxglove WebSocket protocol
+      description: |
+        Upgrades to a WebSocket speaking the Foxglove WebSocket protocol, for the Foxglove
+        app's "Foxglove WebSocket" connection. The client must offer the subprotocol
+        `foxglove.sdk.v1` or `foxglove.websocket.v1` (`Sec-WebSocket-Protocol`); the server
+        answers with the first of those it was offered. It sends `serverInfo` and one
+        `advertise` of the channels of the recordings (JSON messages, JSON Schemas, `/tf` and
+        `/scene` in Foxglove's schemas), takes `subscribe` and `unsubscribe`, and streams
+        binary `messageData` frames stamped with simulated time (ns), decimated to `rate_hz`.
+        The protocol subset, channels and close codes (1000 session deleted, 1001 server
+        shutting down) are in `docs/foxglove.md`. Refusals happen before the upgrade and are
+        error envelopes: no or another subprotocol, a bad query or a GET without the upgrade
+        headers is 400, an unknown session 404, a session at its subscriber limit 429.
+      tags: [sessions]
+      security:
+        - bearerAuth: []
+        - queryToken: []
+      parameters:
+        - name: id
+          in: path
+          required: true
+          description: Session id.
+          schema:
+            type: string
+        - name: rate_hz
+          in: query
+          required: false
+          description: Snapshot messages per second, 0.1 to 60; default 20.
+          schema:
+            type: number
+            minimum: 0.1
+            maximum: 60
+        - name: vehicles
+          in: query
+          required: false
+          description: Comma-separated follower ids to stream (e.g. `1,3,5`); default all.
+          schema:
+            type: string
+            pattern: "^[0-9]+(,[0-9]+)*$"
+        - name: token
+          in: query
+          required: false
+          description: The bearer token, for clients that cannot set headers.
+          schema:
+            type: string
+      responses:
+        "101":
+          description: Switching protocols; the Foxglove WebSocket protocol follows.
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "429":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
   # --- recording & foxglove (end) ---
 components:
   securitySchemes:

@@ -5,6 +5,7 @@
 pub mod algorithms;
 pub mod error;
 pub mod extract;
+pub mod foxglove;
 pub mod metrics;
 pub mod middleware;
 pub mod ops;

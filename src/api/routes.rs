@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, middleware, ops, recording, sessions, stream};
+use super::{algorithms, foxglove, middleware, ops, recording, sessions, stream};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -235,6 +235,14 @@ fn table() -> Vec<Route> {
             Token,
             Default,
             recording::get_session_recording,
+        ),
+        // The Foxglove WebSocket protocol: `?token=` too, as the JSON stream.
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/foxglove",
+            TokenOrQuery,
+            Default,
+            foxglove::foxglove_session,
         ),
         // --- recording & foxglove (end) ---
     ]

@@ -7,6 +7,7 @@ mod algorithms;
 mod auth;
 mod contract;
 mod errors;
+mod foxglove;
 mod ops;
 mod recording;
 mod sessions;
