@@ -22,6 +22,11 @@
 //!
 //! Log times are simulated time in nanoseconds ([`time_ns`]); the Foxglove `timestamp`
 //! fields carry the same time.
+//!
+//! The schemas keep to the part of JSON Schema that Foxglove turns into message types:
+//! every property has one `type`, objects have `properties`, arrays `items`, and there is
+//! no `$ref`, `oneOf` or nullable type; a value that does not apply is left out instead of
+//! being `null`.
 
 use serde::Serialize;
 use serde_json::{Value, json};
@@ -168,13 +173,17 @@ pub struct VehicleState {
     pub eta: [f64; 6],
     /// Velocity ν: m/s, rad/s, body frame.
     pub v: [f64; 6],
-    /// Formation error z₁; None while out of formation.
+    /// Formation error z₁; left out while out of formation.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<[f64; 6]>,
-    /// Lower performance bound; None while out of formation.
+    /// Lower performance bound; left out while out of formation.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub lower: Option<[f64; 6]>,
-    /// Upper performance bound; None while out of formation.
+    /// Upper performance bound; left out while out of formation.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub upper: Option<[f64; 6]>,
-    /// Parent in the tree (0 = leader); None when out of the tree.
+    /// Parent in the tree (0 = leader); left out when out of the tree.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub parent: Option<u32>,
     /// In communication and holding a slot.
     pub active: bool,
@@ -585,6 +594,46 @@ mod tests {
             let v: Value = serde_json::from_str(spec.schema).unwrap();
             assert_eq!(v["title"], spec.schema_name, "{}", spec.name);
             assert_eq!(Topic::from_name(spec.name), Some(t));
+        }
+    }
+
+    /// Walks a schema and names every construct outside the subset described at the top.
+    fn outside_the_subset(node: &Value, path: &str, found: &mut Vec<String>) {
+        let Some(obj) = node.as_object() else { return };
+        for key in ["$ref", "oneOf", "anyOf", "allOf", "$defs"] {
+            if obj.contains_key(key) {
+                found.push(format!("{path}: {key}"));
+            }
+        }
+        match obj.get("type").and_then(Value::as_str) {
+            Some("object") => match obj.get("properties").and_then(Value::as_object) {
+                Some(props) => {
+                    for (k, v) in props {
+                        outside_the_subset(v, &format!("{path}.{k}"), found);
+                    }
+                }
+                None => found.push(format!("{path}: an object without properties")),
+            },
+            Some("array") => match obj.get("items") {
+                Some(items) => outside_the_subset(items, &format!("{path}[]"), found),
+                None => found.push(format!("{path}: an array without items")),
+            },
+            Some("string" | "number" | "integer" | "boolean") => {}
+            other => found.push(format!("{path}: type {other:?}")),
+        }
+    }
+
+    #[test]
+    fn schemas_keep_to_the_subset_foxglove_reads() {
+        for t in Topic::ALL {
+            let spec = t.spec();
+            let mut found = Vec::new();
+            outside_the_subset(
+                &serde_json::from_str(spec.schema).unwrap(),
+                spec.name,
+                &mut found,
+            );
+            assert!(found.is_empty(), "{found:#?}");
         }
     }
 

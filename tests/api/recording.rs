@@ -167,7 +167,11 @@ async fn injected_events_are_recorded_and_a_paused_session_is_recorded_so_far() 
         .last()
         .unwrap();
     assert_eq!(last.data["active"], false);
-    assert_eq!(last.data["error"], Value::Null);
+    assert!(
+        last.data.get("error").is_none(),
+        "no error out of formation"
+    );
+    assert!(last.data.get("parent").is_none(), "out of the tree");
     assert_eq!(rec.stats.message_end_time, 1_490_000_000);
 }
 
