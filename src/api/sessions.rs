@@ -898,6 +898,6 @@ mod tests {
         let e = parse::<InjectRequest>(br#"{"kind": "recompute_topology", "x": 1}"#).unwrap_err();
         assert!(e.message().contains("unknown field `x`"), "{}", e.message());
         let r: InjectRequest = parse(br#"{"kind": "recompute_topology", "at": 2}"#).unwrap();
-        assert_eq!(r.event, Event::RecomputeTopology);
+        assert_eq!(r.event, Event::RecomputeTopology {});
     }
 }

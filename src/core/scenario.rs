@@ -364,7 +364,8 @@ pub enum Event {
         current: CurrentParams,
     },
     /// Rerun Prim over the current geometry (an on-demand rebuild, logged so replays repeat it).
-    RecomputeTopology,
+    // Braces, not a unit variant: serde checks unknown fields only on struct variants.
+    RecomputeTopology {},
 }
 
 fn default_severity() -> [f64; 6] {
@@ -381,7 +382,7 @@ impl Event {
             Event::ClearFault { .. } => "clear_fault",
             Event::FormationChange { .. } => "formation_change",
             Event::Current { .. } => "current",
-            Event::RecomputeTopology => "recompute_topology",
+            Event::RecomputeTopology {} => "recompute_topology",
         }
     }
 
@@ -835,6 +836,22 @@ pub fn paper_literal() -> Scenario {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn recompute_topology_refuses_unknown_fields() {
+        let ok: ScheduledEvent =
+            serde_json::from_value(serde_json::json!({"at": 3.0, "kind": "recompute_topology"}))
+                .unwrap();
+        assert_eq!(ok.event, Event::RecomputeTopology {});
+        assert_eq!(
+            serde_json::to_value(&ok.event).unwrap(),
+            serde_json::json!({"kind": "recompute_topology"})
+        );
+        let bad = serde_json::from_value::<ScheduledEvent>(
+            serde_json::json!({"at": 3.0, "kind": "recompute_topology", "vehicle": 2}),
+        );
+        assert!(bad.unwrap_err().to_string().contains("vehicle"));
+    }
 
     #[test]
     fn presets_validate_and_round_trip() {

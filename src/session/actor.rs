@@ -345,7 +345,7 @@ impl Actor {
                 let _ = reply.send(Ok(self.sim.tree().clone()));
             }
             Command::Recompute(reply) => {
-                let r = self.apply_now(Event::RecomputeTopology).map(|_| {
+                let r = self.apply_now(Event::RecomputeTopology {}).map(|_| {
                     self.sim
                         .reconfigurations()
                         .last()
