@@ -4,7 +4,7 @@
 use auvswarm::core::error::SimError;
 use auvswarm::core::integrate::rk4_step;
 use auvswarm::core::math::{Vector3, Vector6};
-use auvswarm::core::vehicle::kinematics::jacobian;
+use auvswarm::core::vehicle::kinematics::{Pose, jacobian};
 use auvswarm::core::vehicle::{PlantState, VehicleModel, VehicleParams, lumped_disturbance};
 use proptest::prelude::*;
 
@@ -25,6 +25,21 @@ fn jv(x: &PlantState) -> Vector6 {
 }
 
 proptest! {
+    /// The fused observer form agrees with F and G·τ evaluated apart.
+    #[test]
+    fn fused_f_and_g_tau_match_the_separate_forms(x in state(),
+            tau in proptest::array::uniform6(-300.0..300.0f64)) {
+        let m = paper();
+        let tau = Vector6::from(tau);
+        let x2 = jv(&x);
+        let pose = Pose::new(&x.eta).unwrap();
+        let (f, g_tau) = m.earth_f_and_g_tau(&pose, &x2, &(m.mass_inv() * tau));
+        let f_apart = m.earth_f(&x.eta, &x2).unwrap();
+        let g_apart = m.earth_g(&x.eta).unwrap() * tau;
+        prop_assert_eq!(f, f_apart);
+        prop_assert!((g_tau - g_apart).norm() <= 1e-12 * (1.0 + g_apart.norm()), "{}", (g_tau - g_apart).norm());
+    }
+
     /// MODEL §2: with truth == nominal, no current, no fault (τ_act = sat τ) and d = 0, the model
     /// explains ẋ2 completely, so Dl = ẋ2 − F − G sat(τ) ≈ 0.
     #[test]

@@ -21,7 +21,7 @@ use crate::core::scenario::{
 };
 use crate::core::vehicle::actuator::{ActuatorFault, Actuators};
 use crate::core::vehicle::current::Current;
-use crate::core::vehicle::kinematics::jacobian;
+use crate::core::vehicle::kinematics::{Pose, jacobian};
 use crate::core::vehicle::params::VehicleModel;
 use crate::core::vehicle::{ExternalForce, PlantState, lumped_disturbance};
 
@@ -783,16 +783,19 @@ impl Simulation {
             };
             let (truth, nominal, act, tau_sat, eso_t0) =
                 (&f.truth, &f.nominal, &f.actuators, f.tau_sat, f.eso_t0);
+            let m_inv_tau = nominal.mass_inv() * tau_sat;
             for j in 0..n_sub {
                 let tj = t + j as f64 * h;
                 rk4_step(
                     |ts, y: &OdeState| {
                         let tau_act = act.output(&tau_sat, ts);
                         let d = external.map_or_else(Vector6::zeros, |e| e.at(ts));
-                        let plant = truth.state_derivative(&y.plant, &tau_act, &vc, &d)?;
+                        // The observer measures x1 = η, so plant and observer share the pose.
                         let x1 = y.plant.eta;
-                        let f_hat = nominal.earth_f(&x1, &y.eso.x2_hat)?;
-                        let g_tau = nominal.earth_g(&x1)? * tau_sat;
+                        let pose = Pose::new(&x1)?;
+                        let plant = truth.state_derivative_at(&pose, &y.plant, &tau_act, &vc, &d);
+                        let (f_hat, g_tau) =
+                            nominal.earth_f_and_g_tau(&pose, &y.eso.x2_hat, &m_inv_tau);
                         let eso = eso_params.derivative(ts - eso_t0, &x1, &y.eso, &f_hat, &g_tau);
                         Ok(OdeState { plant, eso })
                     },
@@ -1008,7 +1011,7 @@ impl Simulation {
                 self.rebuild("formation_change", None, Some(assignment), t, k)?;
             }
             Event::Current { current } => self.current.set_params(&current),
-            Event::RecomputeTopology => self.rebuild("recompute", None, None, t, k)?,
+            Event::RecomputeTopology {} => self.rebuild("recompute", None, None, t, k)?,
         }
         Ok(())
     }
@@ -1076,7 +1079,7 @@ impl Simulation {
 
     /// Reruns Prim now and applies the tree (logged as a `recompute` reconfiguration).
     pub fn recompute_topology(&mut self) -> Result<Reconfiguration, SimError> {
-        self.apply_now(Event::RecomputeTopology)?;
+        self.apply_now(Event::RecomputeTopology {})?;
         Ok(self
             .reconfigurations
             .last()

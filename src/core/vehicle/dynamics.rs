@@ -10,7 +10,7 @@ use crate::core::error::SimError;
 use crate::core::math::{Matrix3, Matrix6, Vector3, Vector6, skew};
 
 use super::PlantState;
-use super::kinematics::Attitude;
+use super::kinematics::{Attitude, Pose};
 use super::params::VehicleParams;
 
 /// The vehicle's constant matrices, precomputed once from [`VehicleParams`] so that no per-stage
@@ -238,15 +238,25 @@ impl VehicleModel {
         vc_ned: &Vector3,
         d: &Vector6,
     ) -> Result<PlantState, SimError> {
-        let a = Attitude::new(&x.eta);
-        a.check()?;
-        let r = a.rotation();
-        let lin = r * Vector3::new(x.v[0], x.v[1], x.v[2]);
-        let ang = a.transform_unchecked() * Vector3::new(x.v[3], x.v[4], x.v[5]);
-        Ok(PlantState {
+        Ok(self.state_derivative_at(&Pose::new(&x.eta)?, x, tau_act, vc_ned, d))
+    }
+
+    /// [`VehicleModel::state_derivative`] at a pose already computed from `x.eta`.
+    #[inline]
+    pub fn state_derivative_at(
+        &self,
+        pose: &Pose,
+        x: &PlantState,
+        tau_act: &Vector6,
+        vc_ned: &Vector3,
+        d: &Vector6,
+    ) -> PlantState {
+        let lin = pose.r * Vector3::new(x.v[0], x.v[1], x.v[2]);
+        let ang = pose.t * Vector3::new(x.v[3], x.v[4], x.v[5]);
+        PlantState {
             eta: Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z),
-            v: self.body_acceleration_at(&a, &r, &x.v, tau_act, vc_ned, d),
-        })
+            v: self.body_acceleration_at(&pose.attitude, &pose.r, &x.v, tau_act, vc_ned, d),
+        }
     }
 
     /// Kinetic energy `½ vᵀ M v`, J (rigid body plus added mass).

@@ -8,7 +8,7 @@ use crate::core::math::{Matrix3, Matrix6, Vector3, Vector6};
 
 use super::PlantState;
 use super::dynamics::VehicleModel;
-use super::kinematics::Attitude;
+use super::kinematics::{Attitude, Pose};
 
 impl VehicleModel {
     /// `F(x1, x2) = J̇ J⁻¹ x2 − J M⁻¹ (C + D) J⁻¹ x2 − J M⁻¹ g` (MODEL §2, paper eq. 11), m/s² and
@@ -17,7 +17,26 @@ impl VehicleModel {
     pub fn earth_f(&self, x1: &Vector6, x2: &Vector6) -> Result<Vector6, SimError> {
         let a = Attitude::new(x1);
         a.check()?;
-        let r = a.rotation();
+        Ok(self.earth_f_at(&a, &a.rotation(), &a.transform_unchecked(), x2))
+    }
+
+    /// `F(x1, x2)` and `G(x1) sat(τ)` together at the pose of `x1`, given `M⁻¹ sat(τ)` (constant
+    /// over a sample): two 3×3 products instead of forming the 6×6 `G`. The observer's
+    /// right-hand side needs exactly this pair at every RK4 stage.
+    pub fn earth_f_and_g_tau(
+        &self,
+        pose: &Pose,
+        x2: &Vector6,
+        m_inv_tau: &Vector6,
+    ) -> (Vector6, Vector6) {
+        let f = self.earth_f_at(&pose.attitude, &pose.r, &pose.t, x2);
+        let lin = pose.r * Vector3::new(m_inv_tau[0], m_inv_tau[1], m_inv_tau[2]);
+        let ang = pose.t * Vector3::new(m_inv_tau[3], m_inv_tau[4], m_inv_tau[5]);
+        (f, Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+    }
+
+    /// `F` of [`VehicleModel::earth_f`] from a checked attitude, `R` and `T`.
+    fn earth_f_at(&self, a: &Attitude, r: &Matrix3, t: &Matrix3, x2: &Vector6) -> Vector6 {
         let v_lin = r.tr_mul(&Vector3::new(x2[0], x2[1], x2[2]));
         let omega = a.transform_inv() * Vector3::new(x2[3], x2[4], x2[5]);
         let v = Vector6::new(v_lin.x, v_lin.y, v_lin.z, omega.x, omega.y, omega.z);
@@ -25,18 +44,17 @@ impl VehicleModel {
         let jdv_lin = r * omega.cross(&v_lin);
         let jdv_ang = a.transform_dot_unchecked(x2[3], x2[4]) * omega;
         let inner = self.mass_inv()
-            * (self.coriolis_times(&v) + self.damping_times(&v) + self.restoring_at(&a));
-        let t = a.transform_unchecked();
+            * (self.coriolis_times(&v) + self.damping_times(&v) + self.restoring_at(a));
         let j_lin = r * Vector3::new(inner[0], inner[1], inner[2]);
         let j_ang = t * Vector3::new(inner[3], inner[4], inner[5]);
-        Ok(Vector6::new(
+        Vector6::new(
             jdv_lin.x - j_lin.x,
             jdv_lin.y - j_lin.y,
             jdv_lin.z - j_lin.z,
             jdv_ang.x - j_ang.x,
             jdv_ang.y - j_ang.y,
             jdv_ang.z - j_ang.z,
-        ))
+        )
     }
 
     /// `G(x1) = J(x1) M⁻¹` (MODEL §2): maps a body-frame τ to an earth-frame acceleration.

@@ -170,6 +170,33 @@ impl Attitude {
     }
 }
 
+/// A checked attitude with its rotation `R` and rate transform `T`: every model evaluated at
+/// one pose (the plant and the observer's nominal model at an RK4 stage) shares one set of
+/// trigonometry.
+#[derive(Debug, Clone, Copy)]
+pub struct Pose {
+    /// The attitude's trigonometry.
+    pub attitude: Attitude,
+    /// `R(φ,θ,ψ)`, body → NED.
+    pub r: Matrix3,
+    /// `T(φ,θ)`, `Θ̇ = T ω`.
+    pub t: Matrix3,
+}
+
+impl Pose {
+    /// The pose of `eta`; `Err(Singular)` near θ = ±90°.
+    #[inline]
+    pub fn new(eta: &Vector6) -> Result<Self, SimError> {
+        let attitude = Attitude::new(eta);
+        attitude.check()?;
+        Ok(Pose {
+            attitude,
+            r: attitude.rotation(),
+            t: attitude.transform_unchecked(),
+        })
+    }
+}
+
 /// Rotation matrix `R(φ,θ,ψ)` (Rzyx), body → NED; always defined.
 pub fn rotation(eta: &Vector6) -> Matrix3 {
     Attitude::new(eta).rotation()
