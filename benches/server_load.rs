@@ -1,0 +1,364 @@
+//! The server's load goals, measured against a real server on a loopback port:
+//!
+//! * `sessions`: N concurrent real-time paper sessions (default 100), each of which should
+//!   keep its real-time factor at or above 1;
+//! * `stream`: one real-time paper session streaming at 20 Hz to 200 WebSocket subscribers,
+//!   none of which should lose a frame;
+//! * `latency`: p50/p99 of `GET /v1/sessions/{id}/state` at an open-loop 500 requests/s
+//!   while 8 fast sessions run.
+//!
+//! `cargo bench --bench server_load` runs all three; `cargo bench --bench server_load --
+//! latency` one. `LOAD_SECS` (default 30) sets each phase's length and `LOAD_SESSIONS` the
+//! session count of the first. Figures are printed, not asserted: this is a measuring
+//! program, and the goals in the README are checked against what it prints.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use auvswarm::config::Config;
+use futures_util::StreamExt;
+use serde_json::{Value, json};
+use tokio::net::TcpListener;
+use tokio::sync::oneshot;
+use tokio_tungstenite::tungstenite::Message;
+
+/// Whole-number environment setting with a default.
+fn env_u64(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// A server on an ephemeral loopback port, on its own runtime so the load generator's
+/// tasks do not share its worker threads.
+struct Server {
+    addr: SocketAddr,
+    stop: Option<oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Server {
+    fn start(config: Config) -> Server {
+        let (addr_tx, addr_rx) = std::sync::mpsc::channel();
+        let (stop_tx, stop_rx) = oneshot::channel::<()>();
+        let thread = std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()
+                .expect("server runtime");
+            rt.block_on(async move {
+                let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind");
+                addr_tx.send(listener.local_addr().unwrap()).unwrap();
+                auvswarm::server::run(listener, config, async move {
+                    let _ = stop_rx.await;
+                })
+                .await
+                .expect("server");
+            });
+        });
+        Server {
+            addr: addr_rx.recv().expect("server address"),
+            stop: Some(stop_tx),
+            thread: Some(thread),
+        }
+    }
+
+    fn url(&self, path: &str) -> String {
+        format!("http://{}{path}", self.addr)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn config(max_sessions: usize) -> Config {
+    Config {
+        max_sessions,
+        drain_secs: 0.0,
+        shutdown_timeout_secs: 5.0,
+        ..Config::default()
+    }
+}
+
+async fn create(client: &reqwest::Client, server: &Server, body: Value) -> String {
+    let r = client
+        .post(server.url("/v1/sessions"))
+        .json(&body)
+        .send()
+        .await
+        .expect("POST /v1/sessions");
+    assert_eq!(r.status(), 201, "create: {}", r.text().await.unwrap());
+    let v: Value = r.json().await.unwrap();
+    v["session"]["id"].as_str().unwrap().to_owned()
+}
+
+async fn info(client: &reqwest::Client, server: &Server, id: &str) -> Value {
+    let v: Value = client
+        .get(server.url(&format!("/v1/sessions/{id}")))
+        .send()
+        .await
+        .expect("GET session")
+        .json()
+        .await
+        .unwrap();
+    v["session"].clone()
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// N real-time paper sessions: simulated time over wall time for each, and the lowest
+/// per-second real-time factor any of them reported.
+async fn sessions_phase(n: usize, secs: u64) {
+    let server = Server::start(config(n + 8));
+    let client = reqwest::Client::new();
+    let mut ids = Vec::new();
+    let started = Instant::now();
+    for _ in 0..n {
+        ids.push(
+            create(
+                &client,
+                &server,
+                json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}}),
+            )
+            .await,
+        );
+    }
+    let created_in = started.elapsed().as_secs_f64();
+    let mut min_rtf = f64::INFINITY;
+    let mut below = 0usize;
+    let mut samples = 0usize;
+    // The first seconds include session start-up; the steady state is what the goal is about.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let t0: Vec<(f64, Instant)> = {
+        let mut v = Vec::new();
+        for id in &ids {
+            v.push((
+                info(&client, &server, id).await["t"].as_f64().unwrap(),
+                Instant::now(),
+            ));
+        }
+        v
+    };
+    let deadline = Instant::now() + Duration::from_secs(secs);
+    while Instant::now() < deadline {
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        for id in &ids {
+            if let Some(rtf) = info(&client, &server, id).await["realtime_factor"].as_f64() {
+                samples += 1;
+                min_rtf = min_rtf.min(rtf);
+                if rtf < 0.99 {
+                    below += 1;
+                }
+            }
+        }
+    }
+    let mut ratios = Vec::new();
+    for (id, (t_start, at)) in ids.iter().zip(&t0) {
+        let t = info(&client, &server, id).await["t"].as_f64().unwrap();
+        ratios.push((t - t_start) / at.elapsed().as_secs_f64());
+    }
+    ratios.sort_by(f64::total_cmp);
+    println!(
+        "sessions: {n} real-time paper sessions (created in {created_in:.2} s), {secs} s: \
+         simulated/wall time min {:.3} median {:.3} max {:.3}; per-second real-time factor \
+         min {min_rtf:.3}, {below} of {samples} readings below 0.99",
+        ratios[0],
+        percentile(&ratios, 50.0),
+        ratios[ratios.len() - 1],
+    );
+}
+
+/// One real-time session, 200 subscribers at 20 Hz: frames per client and lag counters.
+async fn stream_phase(secs: u64) {
+    const CLIENTS: usize = 200;
+    let server = Server::start(config(4));
+    let client = reqwest::Client::new();
+    let id = create(
+        &client,
+        &server,
+        json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}, "autostart": false}),
+    )
+    .await;
+    let mut sockets = Vec::new();
+    for _ in 0..CLIENTS {
+        let url = format!("ws://{}/v1/sessions/{id}/stream?rate_hz=20", server.addr);
+        let (ws, _) = tokio_tungstenite::connect_async(url)
+            .await
+            .expect("connect");
+        sockets.push(ws);
+    }
+    let r = client
+        .post(server.url(&format!("/v1/sessions/{id}/control")))
+        .json(&json!({"action": "start"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let started = Instant::now();
+    let readers: Vec<_> = sockets
+        .into_iter()
+        .map(|mut ws| {
+            tokio::spawn(async move {
+                let deadline = tokio::time::Instant::now() + Duration::from_secs(secs);
+                let mut states = 0usize;
+                let mut lagged = 0usize;
+                while let Ok(Some(Ok(msg))) = tokio::time::timeout_at(deadline, ws.next()).await {
+                    if let Message::Text(text) = msg {
+                        let v: Value = serde_json::from_str(&text).unwrap();
+                        match v["type"].as_str() {
+                            Some("state") => states += 1,
+                            Some("lagged") => lagged += 1,
+                            _ => {}
+                        }
+                    }
+                }
+                (states, lagged)
+            })
+        })
+        .collect();
+    let mut counts = Vec::new();
+    let mut lagged = 0;
+    for r in readers {
+        let (s, l) = r.await.unwrap();
+        counts.push(s);
+        lagged += l;
+    }
+    let elapsed = started.elapsed().as_secs_f64();
+    let rtf = info(&client, &server, &id).await["realtime_factor"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let total: usize = counts.iter().sum();
+    println!(
+        "stream: {CLIENTS} subscribers x 20 Hz for {elapsed:.1} s: state frames per client min {} \
+         max {} (expected {:.0}), {:.0} frames/s in all, {lagged} lagged frames, session \
+         real-time factor {rtf:.3}",
+        counts.iter().min().unwrap(),
+        counts.iter().max().unwrap(),
+        20.0 * secs as f64,
+        total as f64 / elapsed,
+    );
+}
+
+/// Open-loop GET /state at 500 requests/s while 8 fast sessions run; latency from the
+/// scheduled send time, so a stalled server cannot hide its queueing.
+async fn latency_phase(secs: u64) {
+    const FAST: usize = 8;
+    const RATE: u64 = 500;
+    let server = Server::start(config(FAST + 2));
+    let client = reqwest::Client::new();
+    let preset: Value = client
+        .get(server.url("/v1/presets/paper"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    // Long fast runs, so all 8 are still busy when the measurement ends.
+    let mut scenario = preset["scenario"].clone();
+    scenario["duration_s"] = json!(3600.0);
+    let mut fast = Vec::new();
+    for _ in 0..FAST {
+        fast.push(
+            create(
+                &client,
+                &server,
+                json!({"scenario": scenario, "mode": {"kind": "fast"}}),
+            )
+            .await,
+        );
+    }
+    let target = create(
+        &client,
+        &server,
+        json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}}),
+    )
+    .await;
+    let url = server.url(&format!("/v1/sessions/{target}/state"));
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let period = Duration::from_micros(1_000_000 / RATE);
+    let total = RATE * secs;
+    let start = tokio::time::Instant::now();
+    let mut tasks = Vec::with_capacity(total as usize);
+    for i in 0..total {
+        let due = start + period * i as u32;
+        tokio::time::sleep_until(due).await;
+        let client = client.clone();
+        let url = url.clone();
+        tasks.push(tokio::spawn(async move {
+            let r = client.get(url).send().await;
+            let ok = match r {
+                Ok(r) => r.status() == 200 && r.bytes().await.is_ok(),
+                Err(_) => false,
+            };
+            (due.elapsed().as_secs_f64() * 1e3, ok)
+        }));
+    }
+    let mut lat = Vec::with_capacity(tasks.len());
+    let mut errors = 0;
+    for t in tasks {
+        let (ms, ok) = t.await.unwrap();
+        lat.push(ms);
+        if !ok {
+            errors += 1;
+        }
+    }
+    let achieved = total as f64 / start.elapsed().as_secs_f64();
+    lat.sort_by(f64::total_cmp);
+    let mut steps = 0.0;
+    for id in &fast {
+        steps += info(&client, &server, id).await["step"].as_f64().unwrap();
+    }
+    println!(
+        "latency: GET /state at {RATE}/s for {secs} s ({achieved:.0}/s achieved, {errors} errors) \
+         with {FAST} fast sessions ({steps:.0} samples done among them): p50 {:.2} ms, p90 \
+         {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        percentile(&lat, 50.0),
+        percentile(&lat, 90.0),
+        percentile(&lat, 99.0),
+        lat[lat.len() - 1],
+    );
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; the first other argument picks a phase.
+    let which: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let wants = |name: &str| which.is_empty() || which.iter().any(|w| w == name);
+    let secs = env_u64("LOAD_SECS", 30);
+    let n = env_u64("LOAD_SESSIONS", 100) as usize;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("client runtime");
+    rt.block_on(async {
+        if wants("sessions") {
+            sessions_phase(n, secs).await;
+        }
+        if wants("stream") {
+            stream_phase(secs.min(20)).await;
+        }
+        if wants("latency") {
+            latency_phase(secs.min(20)).await;
+        }
+    });
+}
