@@ -8,8 +8,9 @@ info:
     envelope `{"error": {"code": "...", "message": "..."}}`; `code` is stable and one of the
     values of `ErrorCode`, `message` is for people and says where the problem is.
 
-    When the server is started with a token (`AUVSWARM_TOKEN`), every route but `/healthz`
-    and `/readyz` requires `Authorization: Bearer <token>`; without a token, no route does.
+    When the server is started with a token (`AUVSWARM_TOKEN`), every route but `/healthz`,
+    `/readyz` and the dashboard (`/`, `/assets/...`) requires `Authorization: Bearer <token>`;
+    without a token, no route does.
 
     Every response carries an `x-request-id` header: the client's own, if it sent one, or a
     fresh UUID. Request bodies reject unknown fields, so `additionalProperties: false` holds.
@@ -832,6 +833,110 @@ paths:
         default:
           $ref: "#/components/responses/Error"
   # --- sessions over REST (end) ---
+  # --- dashboard (begin) ---
+  /:
+    get:
+      operationId: dashboard
+      summary: The dashboard (HTML)
+      description: |
+        The built-in live dashboard: pick a preset or paste a scenario, create and control a
+        session, and watch it over the stream. Static and embedded in the binary; never
+        requires a token. With a token configured, open it as `/?token=<token>`: the page
+        sends `Authorization: Bearer` on its API calls and `?token=` on the stream. The server
+        ignores the query; the page reads it.
+      tags: [dashboard]
+      security: []
+      responses:
+        "200":
+          description: The page.
+          headers:
+            Cache-Control:
+              $ref: "#/components/headers/AssetCacheControl"
+            ETag:
+              $ref: "#/components/headers/AssetETag"
+          content:
+            text/html:
+              schema:
+                type: string
+        "304":
+          description: Not modified (`If-None-Match` held the current ETag).
+        default:
+          $ref: "#/components/responses/Error"
+  /assets/{name}:
+    get:
+      operationId: dashboard_asset
+      summary: A dashboard asset
+      description: One of the dashboard's own scripts or styles. Never requires a token.
+      tags: [dashboard]
+      security: []
+      parameters:
+        - name: name
+          in: path
+          required: true
+          description: The file name; any other is 404 `not_found`.
+          schema:
+            type: string
+            enum: [app.js, api.js, view3d.js, plots.js, style.css]
+      responses:
+        "200":
+          description: The file, as `text/javascript` or `text/css`.
+          headers:
+            Cache-Control:
+              $ref: "#/components/headers/AssetCacheControl"
+            ETag:
+              $ref: "#/components/headers/AssetETag"
+          content:
+            text/javascript:
+              schema:
+                type: string
+            text/css:
+              schema:
+                type: string
+        "304":
+          description: Not modified (`If-None-Match` held the current ETag).
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /assets/vendor/{name}:
+    get:
+      operationId: dashboard_vendor_asset
+      summary: A vendored library file of the dashboard
+      description: |
+        three.js (module build and OrbitControls) and uPlot, as published on npm; versions
+        and licences in `assets/vendor/README.md`. Never requires a token.
+      tags: [dashboard]
+      security: []
+      parameters:
+        - name: name
+          in: path
+          required: true
+          description: The file name; any other is 404 `not_found`.
+          schema:
+            type: string
+            enum: [three.module.min.js, OrbitControls.js, uPlot.iife.min.js, uPlot.min.css]
+      responses:
+        "200":
+          description: The file, as `text/javascript` or `text/css`.
+          headers:
+            Cache-Control:
+              $ref: "#/components/headers/AssetCacheControl"
+            ETag:
+              $ref: "#/components/headers/AssetETag"
+          content:
+            text/javascript:
+              schema:
+                type: string
+            text/css:
+              schema:
+                type: string
+        "304":
+          description: Not modified (`If-None-Match` held the current ETag).
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  # --- dashboard (end) ---
 components:
   securitySchemes:
     bearerAuth:
@@ -863,6 +968,17 @@ components:
             error:
               code: invalid_input
               message: "invalid request body at cost[0][1]: invalid type: string \"x\", expected f64 at line 1 column 17"
+  # --- dashboard (begin) ---
+  headers:
+    AssetCacheControl:
+      description: "`no-cache`: keep the file, but revalidate it with its ETag before use."
+      schema:
+        type: string
+    AssetETag:
+      description: A strong validator of the file's bytes, for `If-None-Match`.
+      schema:
+        type: string
+  # --- dashboard (end) ---
   schemas:
     ErrorCode:
       type: string

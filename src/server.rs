@@ -40,7 +40,14 @@ where
     F: Future<Output = ()> + Send + 'static,
 {
     let app = api::router(state.clone());
-    tracing::info!(server.addr = %listener.local_addr()?, "listening");
+    let addr = listener.local_addr()?;
+    tracing::info!(server.addr = %addr, "listening");
+    // The one line a new user needs: where to point the browser.
+    tracing::info!(
+        dashboard.url = %dashboard_url(addr),
+        "auvswarm serving on {} (dashboard)",
+        dashboard_url(addr)
+    );
 
     // Cancelled once the listener is closed: the shutdown deadline counts from there.
     let stopped = CancellationToken::new();
@@ -90,6 +97,25 @@ where
     Ok(())
 }
 
+/// The dashboard's URL for a listen address; an unspecified address (0.0.0.0, `::`) is
+/// shown as loopback, which a browser on the same machine can open.
+pub fn dashboard_url(addr: SocketAddr) -> String {
+    format!("http://{}/", loopback_if_unspecified(addr))
+}
+
+/// `addr`, with an unspecified IP (listen on every interface) replaced by loopback.
+fn loopback_if_unspecified(addr: SocketAddr) -> SocketAddr {
+    match addr.ip() {
+        IpAddr::V4(ip) if ip.is_unspecified() => {
+            SocketAddr::new(Ipv4Addr::LOCALHOST.into(), addr.port())
+        }
+        IpAddr::V6(ip) if ip.is_unspecified() => {
+            SocketAddr::new(Ipv6Addr::LOCALHOST.into(), addr.port())
+        }
+        _ => addr,
+    }
+}
+
 /// Resolves on SIGINT (Ctrl-C) or, on Unix, SIGTERM.
 pub async fn shutdown_signal() {
     let ctrl_c = async {
@@ -137,15 +163,7 @@ pub fn serve(config: Config) -> anyhow::Result<()> {
 /// A dependency-free `GET /healthz` for the container's HEALTHCHECK (the runtime image has
 /// no shell or curl). An unspecified listen address (0.0.0.0) is probed on loopback.
 pub fn healthcheck(addr: SocketAddr, timeout: Duration) -> Result<(), String> {
-    let target = match addr.ip() {
-        IpAddr::V4(ip) if ip.is_unspecified() => {
-            SocketAddr::new(Ipv4Addr::LOCALHOST.into(), addr.port())
-        }
-        IpAddr::V6(ip) if ip.is_unspecified() => {
-            SocketAddr::new(Ipv6Addr::LOCALHOST.into(), addr.port())
-        }
-        _ => addr,
-    };
+    let target = loopback_if_unspecified(addr);
     let mut stream = TcpStream::connect_timeout(&target, timeout)
         .map_err(|e| format!("connect {target}: {e}"))?;
     stream

@@ -3,6 +3,7 @@
 //! directly; sessions are reached through their handles.
 
 pub mod algorithms;
+pub mod dashboard;
 pub mod error;
 pub mod extract;
 pub mod metrics;

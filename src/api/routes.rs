@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, middleware, ops, sessions, stream};
+use super::{algorithms, dashboard, middleware, ops, sessions, stream};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -228,6 +228,25 @@ fn table() -> Vec<Route> {
             Default,
             stream::stream_session,
         ),
+        // --- dashboard (begin) ---
+        // Static and public: the page carries no data, and it sends the token itself
+        // (from its own `?token=`) on every API call it makes.
+        route(Method::GET, "/", Public, Default, dashboard::index),
+        route(
+            Method::GET,
+            "/assets/{name}",
+            Public,
+            Default,
+            dashboard::asset,
+        ),
+        route(
+            Method::GET,
+            "/assets/vendor/{name}",
+            Public,
+            Default,
+            dashboard::vendor_asset,
+        ),
+        // --- dashboard (end) ---
     ]
 }
 

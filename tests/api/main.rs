@@ -6,6 +6,7 @@ mod helpers;
 mod algorithms;
 mod auth;
 mod contract;
+mod dashboard;
 mod errors;
 mod ops;
 mod sessions;

@@ -1,0 +1,241 @@
+// Browser test of the dashboard: a real auvswarm server on a free loopback port (with a
+// token, so the page's `?token=` path is exercised), headless Chromium driven by
+// playwright-core. The page creates the paper session at 20x real time, waits for its
+// scheduled 20 s reconfiguration, then a click on "Comm loss" must change the tree view
+// and the event log. Leaves a screenshot in target/browser/dashboard.png.
+//
+//   node dashboard.test.mjs            (AUVSWARM_BIN overrides the binary)
+
+import { spawn } from 'node:child_process';
+import { randomBytes } from 'node:crypto';
+import { existsSync, mkdirSync, mkdtempSync, rmSync, statSync } from 'node:fs';
+import { createServer } from 'node:net';
+import { tmpdir } from 'node:os';
+import { dirname, join, resolve } from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+import { chromium } from 'playwright-core';
+
+const ROOT = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
+const SCREENSHOT = join(ROOT, 'target', 'browser', 'dashboard.png');
+const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const CHROMIUM_FLAGS = [
+  '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync',
+];
+const OVERALL_MS = 180_000;
+// The 20 s reconfiguration arrives after ~1 s of wall time on an idle machine; the waits
+// below leave room for a loaded one, where a debug build falls behind real time.
+const SPEED = 20;
+
+function log(...args) {
+  console.log('[browser-test]', ...args);
+}
+
+// The newer of the release and debug builds: a stale one must not hide a fresh one.
+function binary() {
+  if (process.env.AUVSWARM_BIN) return process.env.AUVSWARM_BIN;
+  const found = ['release', 'debug']
+    .map((p) => join(ROOT, 'target', p, 'auvswarm'))
+    .filter((p) => existsSync(p))
+    .sort((a, b) => statSync(b).mtimeMs - statSync(a).mtimeMs);
+  if (!found.length) throw new Error('no auvswarm binary: run `cargo build --release --bin auvswarm` first');
+  return found[0];
+}
+
+function freePort() {
+  return new Promise((ok, fail) => {
+    const srv = createServer();
+    srv.once('error', fail);
+    srv.listen(0, '127.0.0.1', () => {
+      const { port } = srv.address();
+      srv.close(() => ok(port));
+    });
+  });
+}
+
+// The server of the current run, so the watchdog can end it too.
+let running = null;
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+async function waitFor(what, timeoutMs, probe) {
+  const until = Date.now() + timeoutMs;
+  let last;
+  while (Date.now() < until) {
+    try {
+      last = await probe();
+      if (last) return last;
+    } catch (e) {
+      last = e;
+    }
+    await sleep(100);
+  }
+  throw new Error(`timed out after ${timeoutMs} ms waiting for ${what} (last: ${last instanceof Error ? last.message : JSON.stringify(last)})`);
+}
+
+function startServer(bin, port, token) {
+  const out = [];
+  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`], {
+    env: { ...process.env, AUVSWARM_TOKEN: token, RUST_LOG: 'info', AUVSWARM_LOG_FORMAT: 'text' },
+    stdio: ['ignore', 'pipe', 'pipe'],
+  });
+  child.stdout.on('data', (d) => out.push(d.toString()));
+  child.stderr.on('data', (d) => out.push(d.toString()));
+  return { child, output: () => out.join('') };
+}
+
+async function stopServer(server) {
+  if (server.child.exitCode !== null || server.child.signalCode !== null) return;
+  const exited = new Promise((r) => server.child.once('exit', r));
+  server.child.kill('SIGTERM');
+  const gone = await Promise.race([exited.then(() => true), sleep(10_000).then(() => false)]);
+  if (!gone) {
+    server.child.kill('SIGKILL');
+    await Promise.race([exited, sleep(5_000)]);
+  }
+}
+
+async function main() {
+  const bin = binary();
+  const port = await freePort();
+  const token = randomBytes(12).toString('hex');
+  const base = `http://127.0.0.1:${port}`;
+  log('server', bin, 'on', base);
+  const server = startServer(bin, port, token);
+  running = server;
+  const profile = mkdtempSync(join(tmpdir(), 'auvswarm-chromium-'));
+  let context;
+  const pageErrors = [];
+  try {
+    await waitFor('the server to answer /healthz', 30_000, async () => (await fetch(`${base}/healthz`)).ok);
+    if (!server.output().includes(`auvswarm serving on ${base}/ (dashboard)`)) {
+      throw new Error(`the server did not log the dashboard URL:\n${server.output()}`);
+    }
+
+    context = await chromium.launchPersistentContext(profile, {
+      executablePath: CHROMIUM,
+      headless: true,
+      args: CHROMIUM_FLAGS,
+      viewport: { width: 1600, height: 1000 },
+      timeout: 30_000,
+    });
+    context.setDefaultTimeout(15_000);
+    const page = context.pages()[0] || (await context.newPage());
+    page.on('pageerror', (e) => pageErrors.push(e.message));
+    page.on('console', (m) => {
+      if (m.type() === 'error') pageErrors.push(`console: ${m.text()}`);
+    });
+
+    await page.goto(`${base}/?token=${token}`, { waitUntil: 'load' });
+    await page.waitForSelector('body[data-ready=true]', { timeout: 15_000 });
+    const presets = await page.$$eval('[data-testid=preset] option', (os) => os.map((o) => o.value));
+    if (!presets.includes('paper')) throw new Error(`presets: ${presets}`);
+    if ((await page.inputValue('[data-testid=preset]')) !== 'paper') throw new Error('paper is not the default preset');
+
+    await page.check('[data-testid=mode-realtime]');
+    await page.fill('[data-testid=create-speed]', String(SPEED));
+    await page.click('[data-testid=create]');
+    await waitFor('the stream to deliver state', 20_000, () =>
+      page.evaluate(() => window.__auvswarm.connected && window.__auvswarm.frames > 0));
+    const first = await page.evaluate(() => ({ ...window.__auvswarm, session: window.__auvswarm.session }));
+    log('session', first.session.id, first.session.state, first.session.mode, 'view:', first.view);
+    if (first.view !== 'webgl') throw new Error(`3-D view did not start: ${first.view}`);
+
+    // The paper's scheduled comm loss of AUV-1 at 20 s, and Prim's new tree (cost 19).
+    const scheduled = await waitFor('the scheduled 20 s reconfiguration', 60_000, () =>
+      page.evaluate(() => window.__auvswarm.events.find(
+        (e) => e.reconfiguration && e.reconfiguration.cause === 'comm_loss' && !e.injected)));
+    log('scheduled reconfiguration at', scheduled.t, 's, cost', scheduled.reconfiguration.tree_cost);
+    if (scheduled.reconfiguration.tree_cost !== 19) throw new Error(`20 s tree cost ${scheduled.reconfiguration.tree_cost}, expected 19`);
+    // Wait until the state frames show that tree, so the next change is the click's.
+    await waitFor('the view to show the 20 s tree', 10_000, () =>
+      page.evaluate(() => window.__auvswarm.tree['1'] === null && window.__auvswarm.tree['2'] === 0));
+
+    const before = await page.evaluate(() => ({
+      tree: { ...window.__auvswarm.tree },
+      events: window.__auvswarm.events.length,
+      treeText: document.querySelector('[data-testid=tree-view]').textContent,
+      treeAttr: document.querySelector('[data-testid=tree-view]').dataset.tree,
+      logItems: document.querySelectorAll('[data-testid=event-log] [data-testid=event-entry]').length,
+    }));
+    // An inner vehicle of the tree (one with a child), so its loss must re-parent another.
+    const parents = new Set(Object.values(before.tree).filter((p) => p));
+    const victim = Object.keys(before.tree).map(Number).find((v) => before.tree[v] !== null && parents.has(v));
+    if (!victim) throw new Error(`no inner vehicle in ${JSON.stringify(before.tree)}`);
+    log('tree before', JSON.stringify(before.tree), '; comm loss on AUV-' + victim);
+
+    await page.selectOption('[data-testid=vehicle]', String(victim));
+    await page.click('[data-testid=inject-comm-loss]');
+
+    await waitFor('the event log to show the injected comm loss and its reconfiguration', 10_000, () =>
+      page.evaluate((v) => {
+        const items = [...document.querySelectorAll('[data-testid=event-log] [data-testid=event-entry]')];
+        const loss = items.some((li) => li.dataset.kind === 'comm_loss' && li.textContent.includes(`AUV-${v}`) && li.textContent.includes('injected'));
+        const reconf = items.some((li) => li.dataset.kind === 'reconfiguration' && li.textContent.includes(`(comm_loss AUV-${v})`));
+        return loss && reconf;
+      }, victim));
+    const after = await waitFor('the tree view to drop the vehicle', 10_000, () =>
+      page.evaluate((v) => {
+        const el = document.querySelector('[data-testid=tree-view]');
+        const tree = window.__auvswarm.tree;
+        return tree[String(v)] === null && el.textContent.includes(`out of the tree: AUV-1, AUV-${v}`)
+          ? { tree: { ...tree }, treeText: el.textContent, treeAttr: el.dataset.tree, events: window.__auvswarm.events.length,
+            logItems: document.querySelectorAll('[data-testid=event-log] [data-testid=event-entry]').length }
+          : null;
+      }, victim));
+    if (after.treeAttr === before.treeAttr || after.treeText === before.treeText) throw new Error('the tree view did not change');
+    if (after.logItems < before.logItems + 2) throw new Error(`event log grew by ${after.logItems - before.logItems}, expected 2`);
+    const orphans = Object.keys(before.tree).filter((c) => before.tree[c] === victim);
+    for (const c of orphans) {
+      if (after.tree[c] === victim) throw new Error(`AUV-${c} still hangs from the lost AUV-${victim}`);
+    }
+    log('tree after', JSON.stringify(after.tree));
+
+    // The plots have data, and nothing went wrong on the page.
+    await waitFor('five plots with data', 10_000, () => page.evaluate(() =>
+      document.querySelectorAll('.uplot').length === 5 && window.__auvswarm.frames > 20));
+    const banner = await page.evaluate(() => window.__auvswarm.lastError);
+    if (banner) throw new Error(`the page shows an error: ${JSON.stringify(banner)}`);
+    if (pageErrors.length) throw new Error(`errors on the page:\n${pageErrors.join('\n')}`);
+
+    await sleep(1500); // let the observer plot's next poll and a redraw land
+    mkdirSync(dirname(SCREENSHOT), { recursive: true });
+    await page.screenshot({ path: SCREENSHOT });
+    log('screenshot', SCREENSHOT);
+    log('ok');
+  } catch (e) {
+    if (context) {
+      const page = context.pages()[0];
+      if (page) {
+        mkdirSync(dirname(SCREENSHOT), { recursive: true });
+        await page.screenshot({ path: SCREENSHOT }).catch(() => {});
+        log('screenshot (failure)', SCREENSHOT);
+      }
+    }
+    if (pageErrors.length) log('page errors:\n' + pageErrors.join('\n'));
+    log('server output:\n' + server.output().slice(-4000));
+    throw e;
+  } finally {
+    if (context) await context.close().catch(() => {});
+    await stopServer(server);
+    rmSync(profile, { recursive: true, force: true });
+  }
+}
+
+const watchdog = setTimeout(() => {
+  console.error('[browser-test] FAILED: overall time limit');
+  if (running) running.child.kill('SIGKILL');
+  process.exit(1);
+}, OVERALL_MS);
+
+main().then(
+  () => {
+    clearTimeout(watchdog);
+  },
+  (e) => {
+    clearTimeout(watchdog);
+    console.error('[browser-test] FAILED:', e.message);
+    process.exitCode = 1;
+  },
+);
