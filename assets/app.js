@@ -483,6 +483,7 @@ async function pollTelemetry() {
 
 $('create').onclick = create;
 $('attach').onclick = attachSelected;
+$('fit').onclick = () => view.fit();
 $('load-preset').onclick = loadPresetScenario;
 $('sessions').onfocus = () => loadSessions().catch(showError);
 for (const b of document.querySelectorAll('[data-action]')) b.onclick = () => control(b.dataset.action);

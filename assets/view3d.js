@@ -74,7 +74,7 @@ export function createView(container) {
     note.className = 'view-error';
     note.textContent = `3-D view unavailable (no WebGL: ${e.message}); the tree, table and plots still update.`;
     container.appendChild(note);
-    return { kind: 'none', update() {}, reset() {} };
+    return { kind: 'none', update() {}, reset() {}, fit() {} };
   }
   renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
   container.appendChild(renderer.domElement);
@@ -88,7 +88,7 @@ export function createView(container) {
   scene.add(sun);
 
   const camera = new THREE.PerspectiveCamera(50, 1, 0.1, 500);
-  camera.position.set(-18, 14, 22);
+  camera.position.set(-12, 10, 15);
   const controls = new OrbitControls(camera, renderer.domElement);
   controls.target.set(0, 0, 0);
 
@@ -103,10 +103,31 @@ export function createView(container) {
   scene.add(leader);
   const leaderTrail = new Trail(scene, LEADER_COLOR);
 
-  const treeGeometry = new THREE.BufferGeometry();
-  const tree = new THREE.LineSegments(treeGeometry, new THREE.LineBasicMaterial({ color: TREE_COLOR }));
-  tree.frustumCulled = false;
-  scene.add(tree);
+  // Tree edges as thin cylinders: WebGL draws lines one pixel wide whatever the width
+  // asked, too faint for the links that matter most here.
+  const edgeGeometry = new THREE.CylinderGeometry(0.06, 0.06, 1, 8);
+  const edgeMaterial = new THREE.MeshBasicMaterial({ color: TREE_COLOR });
+  const edges = [];
+  const up = new THREE.Vector3(0, 1, 0);
+  const dir = new THREE.Vector3();
+  function setEdges(segments) {
+    while (edges.length < segments.length) {
+      const m = new THREE.Mesh(edgeGeometry, edgeMaterial);
+      scene.add(m);
+      edges.push(m);
+    }
+    edges.forEach((m, i) => {
+      const seg = segments[i];
+      m.visible = !!seg;
+      if (!seg) return;
+      const [from, to] = seg;
+      dir.copy(to).sub(from);
+      const len = dir.length();
+      m.position.copy(from).addScaledVector(dir, 0.5);
+      m.scale.set(1, Math.max(len, 1e-3), 1);
+      if (len > 1e-9) m.quaternion.setFromUnitVectors(up, dir.divideScalar(len));
+    });
+  }
 
   const body = new THREE.ConeGeometry(0.35, 1.5, 16);
   body.rotateZ(-Math.PI / 2); // the cone's tip along the body's x (surge) axis
@@ -188,9 +209,9 @@ export function createView(container) {
       if (s.parent === null || s.parent === undefined) continue;
       const from = positions.get(s.parent);
       if (!from) continue; // parent not subscribed
-      segments.push(from, positions.get(s.id));
+      segments.push([from, positions.get(s.id)]);
     }
-    treeGeometry.setFromPoints(segments);
+    setEdges(segments);
     frames += 1;
     scheduleRender();
   }
@@ -210,6 +231,21 @@ export function createView(container) {
     }), wait);
   }
 
+  // Zooms out (or in) until every vehicle, drifting lost ones included, is in view;
+  // the direction of view stays the user's.
+  function fit() {
+    let r = 5;
+    for (const v of vehicles.values()) r = Math.max(r, v.mesh.position.distanceTo(controls.target));
+    const distance = (r * 1.3) / Math.tan(THREE.MathUtils.degToRad(camera.fov / 2));
+    dir.copy(camera.position).sub(controls.target).normalize();
+    camera.position.copy(controls.target).addScaledVector(dir, distance);
+    camera.far = Math.max(500, distance * 4);
+    scene.fog.far = Math.max(160, distance * 3);
+    camera.updateProjectionMatrix();
+    controls.update();
+    render();
+  }
+
   function reset() {
     leaderTrail.clear();
     for (const v of vehicles.values()) {
@@ -217,7 +253,7 @@ export function createView(container) {
       v.trail.geometry.dispose();
     }
     vehicles.clear();
-    treeGeometry.setFromPoints([]);
+    setEdges([]);
     render();
   }
 
@@ -225,6 +261,7 @@ export function createView(container) {
     kind: 'webgl',
     update,
     reset,
+    fit,
     get frames() {
       return frames;
     },

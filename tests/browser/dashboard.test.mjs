@@ -203,6 +203,16 @@ async function main() {
     mkdirSync(dirname(SCREENSHOT), { recursive: true });
     await page.screenshot({ path: SCREENSHOT });
     log('screenshot', SCREENSHOT);
+
+    // An illegal control (resume while running, or anything once finished) is the API's
+    // 409 envelope, shown as code and message.
+    await page.click('[data-testid=control-resume]');
+    const shown = await waitFor('the error banner', 10_000, () => page.evaluate(() => {
+      const box = document.querySelector('[data-testid=error]');
+      return !box.hidden && box.textContent.startsWith('conflict:') ? window.__auvswarm.lastError : null;
+    }));
+    if (!shown.message) throw new Error(`banner without a message: ${JSON.stringify(shown)}`);
+    log('error banner', JSON.stringify(shown));
     log('ok');
   } catch (e) {
     if (context) {
