@@ -54,8 +54,10 @@ function showError(e) {
   const box = $('error');
   box.replaceChildren();
   const c = document.createElement('b');
-  c.textContent = code;
-  box.append(c, `: ${message}`);
+  c.textContent = `${code}:`;
+  const m = document.createElement('span');
+  m.textContent = message;
+  box.append(c, m);
   const close = document.createElement('button');
   close.type = 'button';
   close.textContent = '×';

@@ -82,6 +82,7 @@ function startServer(bin, port, token) {
   });
   child.stdout.on('data', (d) => out.push(d.toString()));
   child.stderr.on('data', (d) => out.push(d.toString()));
+  child.on('error', (e) => out.push(`cannot start ${bin}: ${e.message}\n`));
   return { child, output: () => out.join('') };
 }
 
