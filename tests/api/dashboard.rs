@@ -4,8 +4,10 @@
 
 use std::collections::BTreeSet;
 
+use auvswarm::api::dashboard::{ASSETS, VENDOR};
 use auvswarm::config::Config;
 
+use crate::contract::spec;
 use crate::helpers::{TestApp, assert_error, spawn_app, spawn_with};
 
 const TOKEN: &str = "dash-s3cret";
@@ -216,6 +218,24 @@ async fn the_dashboard_needs_no_token_but_the_api_still_does() {
         .await
         .unwrap();
     assert_eq!(r.status(), 200);
+}
+
+#[test]
+fn the_spec_lists_exactly_the_embedded_assets() {
+    let spec = spec();
+    for (path, table) in [
+        ("/assets/{name}", ASSETS),
+        ("/assets/vendor/{name}", VENDOR),
+    ] {
+        let in_spec: BTreeSet<&str> = spec["paths"][path]["get"]["parameters"][0]["schema"]["enum"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{path}: no enum of names"))
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        let embedded: BTreeSet<&str> = table.iter().map(|a| a.name).collect();
+        assert_eq!(in_spec, embedded, "{path}: spec (left) vs embedded (right)");
+    }
 }
 
 #[tokio::test]
