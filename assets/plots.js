@@ -10,6 +10,8 @@ const CHANNELS = ['x', 'y', 'z', 'φ', 'θ', 'ψ'];
 const CHANNEL_COLORS = ['#ff6b6b', '#7ee081', '#6bb8ff', '#ffb86b', '#d58cff', '#5ee0d0'];
 const LIMIT_COLOR = '#ff4d4d';
 const REDRAW_MS = 250;
+// Three series per follower: past a dozen followers the error plot is unreadable and slow.
+const MAX_ERROR_FOLLOWERS = 12;
 
 function trim(arrays) {
   if (arrays[0].length <= MAX_POINTS) return;
@@ -77,13 +79,15 @@ export class Plots {
     if (!this.vehicles) return;
     const ch = CHANNELS[this.channel];
     const errSeries = [];
-    for (const id of this.vehicles) {
+    for (const id of this.errorVehicles()) {
       const c = vehicleColor(id);
       errSeries.push(line(`AUV-${id}`, c));
       errSeries.push(line(`${id} lower`, c, { width: 1, dash: [5, 4] }));
       errSeries.push(line(`${id} upper`, c, { width: 1, dash: [5, 4] }));
     }
-    this.plots.error = make(this.els.error, `formation error z₁ (${ch}) and performance bounds`, ch, errSeries, this.errorData());
+    const shown = this.errorVehicles().length < this.vehicles.length
+      ? ` (AUV-${this.errorVehicles().join(', ')} of ${this.vehicles.length})` : '';
+    this.plots.error = make(this.els.error, `formation error z₁ (${ch}) and performance bounds${shown}`, ch, errSeries, this.errorData());
     const v = this.vehicle ?? '-';
     this.plots.force = make(this.els.force, `AUV-${v} control force and saturation`, 'N',
       this.tauSeries(0), this.tauData(0));
@@ -115,9 +119,13 @@ export class Plots {
     return s;
   }
 
+  errorVehicles() {
+    return this.vehicles.slice(0, MAX_ERROR_FOLLOWERS);
+  }
+
   errorData() {
     const d = [this.t];
-    for (const id of this.vehicles) {
+    for (const id of this.errorVehicles()) {
       const s = this.err.get(id);
       d.push(s.e, s.lo, s.hi);
     }
