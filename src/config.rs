@@ -52,7 +52,7 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_ADDR", default_value = DEFAULT_ADDR)]
     pub addr: SocketAddr,
 
-    /// Bearer token required on every route but /healthz and /readyz; unset = no auth.
+    /// Bearer token required on every route but /healthz, /readyz and the dashboard's static files; unset = no auth.
     #[arg(long, env = "AUVSWARM_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
 

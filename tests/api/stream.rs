@@ -222,8 +222,10 @@ async fn comm_loss_injected_over_the_socket_comes_back_as_events_with_the_new_tr
         let f = next_frame(&mut ws).await;
         match f["type"].as_str().unwrap() {
             "ack" => ack = Some(f),
-            "event" if f.get("event").is_some() => applied = Some(f),
-            "event" if f.get("reconfiguration").is_some() => reconfiguration = Some(f),
+            // The session's `initial` reconfiguration may still be on its way when the
+            // injection lands; the entries this test is about name vehicle 3.
+            "event" if f["event"]["vehicle"] == 3 => applied = Some(f),
+            "event" if f["reconfiguration"]["vehicle"] == 3 => reconfiguration = Some(f),
             "error" => panic!("{f}"),
             _ => {}
         }
