@@ -937,6 +937,108 @@ paths:
         default:
           $ref: "#/components/responses/Error"
   # --- dashboard (end) ---
+  # --- recording & foxglove (begin) ---
+  /v1/sessions/{id}/recording.mcap:
+    parameters:
+      - $ref: "#/components/parameters/SessionId"
+    get:
+      operationId: get_session_recording
+      summary: The session as an MCAP recording (Foxglove)
+      description: |
+        The session's kept telemetry (at most `max_samples_kept` rows) and its event log as
+        an MCAP file with JSON messages and JSON Schemas, one channel per signal group:
+        `/auvswarm/state`, `/auvswarm/control`, `/auvswarm/observer`, `/auvswarm/triggers`,
+        `/auvswarm/events`, and Foxglove's `/tf` (`foxglove.FrameTransforms`) and `/scene`
+        (`foxglove.SceneUpdate`). Log times are simulated time in ns. A metadata record
+        `auvswarm` holds the scenario (JSON), the seed, the injected events and the version.
+        A running session is recorded up to its latest kept sample. The same scenario, seed
+        and events give the same bytes. The layout is documented in `docs/recordings.md`.
+      tags: [sessions]
+      responses:
+        "200":
+          description: The recording, as an attachment.
+          headers:
+            Content-Disposition:
+              description: "`attachment; filename=\"auvswarm-<scenario>-<id>.mcap\"`"
+              schema:
+                type: string
+          content:
+            application/octet-stream:
+              schema:
+                type: string
+                format: binary
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "410":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sessions/{id}/foxglove:
+    get:
+      operationId: foxglove_session
+      summary: Live session over the Foxglove WebSocket protocol
+      description: |
+        Upgrades to a WebSocket speaking the Foxglove WebSocket protocol, for the Foxglove
+        app's "Foxglove WebSocket" connection. The client must offer the subprotocol
+        `foxglove.sdk.v1` or `foxglove.websocket.v1` (`Sec-WebSocket-Protocol`); the server
+        answers with the first of those it was offered. It sends `serverInfo` and one
+        `advertise` of the channels of the recordings (JSON messages, JSON Schemas, `/tf` and
+        `/scene` in Foxglove's schemas), takes `subscribe` and `unsubscribe`, and streams
+        binary `messageData` frames stamped with simulated time (ns), decimated to `rate_hz`.
+        The protocol subset, channels and close codes (1000 session deleted, 1001 server
+        shutting down) are in `docs/foxglove.md`. Refusals happen before the upgrade and are
+        error envelopes: no or another subprotocol, a bad query or a GET without the upgrade
+        headers is 400, an unknown session 404, a session at its subscriber limit 429.
+      tags: [sessions]
+      security:
+        - bearerAuth: []
+        - queryToken: []
+      parameters:
+        - name: id
+          in: path
+          required: true
+          description: Session id.
+          schema:
+            type: string
+        - name: rate_hz
+          in: query
+          required: false
+          description: Snapshot messages per second, 0.1 to 60; default 20.
+          schema:
+            type: number
+            minimum: 0.1
+            maximum: 60
+        - name: vehicles
+          in: query
+          required: false
+          description: Comma-separated follower ids to stream (e.g. `1,3,5`); default all.
+          schema:
+            type: string
+            pattern: "^[0-9]+(,[0-9]+)*$"
+        - name: token
+          in: query
+          required: false
+          description: The bearer token, for clients that cannot set headers.
+          schema:
+            type: string
+      responses:
+        "101":
+          description: Switching protocols; the Foxglove WebSocket protocol follows.
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "429":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  # --- recording & foxglove (end) ---
 components:
   securitySchemes:
     bearerAuth:

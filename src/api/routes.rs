@@ -20,7 +20,7 @@ use tower_http::trace::TraceLayer;
 
 use super::error::ApiError;
 use super::state::AppState;
-use super::{algorithms, dashboard, middleware, ops, sessions, stream};
+use super::{algorithms, dashboard, foxglove, middleware, ops, recording, sessions, stream};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -247,6 +247,23 @@ fn table() -> Vec<Route> {
             dashboard::vendor_asset,
         ),
         // --- dashboard (end) ---
+        // --- recording & foxglove (begin) ---
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/recording.mcap",
+            Token,
+            Default,
+            recording::get_session_recording,
+        ),
+        // The Foxglove WebSocket protocol: `?token=` too, as the JSON stream.
+        route(
+            Method::GET,
+            "/v1/sessions/{id}/foxglove",
+            TokenOrQuery,
+            Default,
+            foxglove::foxglove_session,
+        ),
+        // --- recording & foxglove (end) ---
     ]
 }
 
