@@ -472,7 +472,7 @@ paths:
     get:
       operationId: get_session_state
       summary: Latest snapshot
-      description: Every vehicle's pose η, velocity ν, actuator output τ, formation error and bounds, parent, communication and fault status.
+      description: Every vehicle's pose η, velocity ν, actuator output τ, formation error and bounds, parent, communication and fault status, as last published by the session (exact while it is not running, at most about 20 ms behind while it runs).
       tags: [sessions]
       responses:
         "200":

@@ -232,3 +232,64 @@ async fn limits_are_enforced() {
     // Telemetry keeps at most max_samples_kept rows.
     assert_eq!(h.telemetry(None, None, 1, None).await.unwrap().len(), 100);
 }
+
+/// Nice values of this process's threads whose name starts with `prefix` (Linux /proc).
+#[cfg(target_os = "linux")]
+fn niceness_of_threads(prefix: &str) -> Vec<i32> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir("/proc/self/task").unwrap().flatten() {
+        let comm = std::fs::read_to_string(task.path().join("comm")).unwrap_or_default();
+        if !comm.trim_end().starts_with(prefix) {
+            continue;
+        }
+        let stat = std::fs::read_to_string(task.path().join("stat")).unwrap_or_default();
+        // Field 19 is the nice value; the name (field 2) is parenthesised and may hold spaces.
+        let after_name = &stat[stat.rfind(')').unwrap() + 2..];
+        let nice: i32 = after_name.split(' ').nth(16).unwrap().parse().unwrap();
+        out.push(nice);
+    }
+    out
+}
+
+/// Session threads run below the runtime's priority: real-time ones at REALTIME_NICE, fast
+/// ones lower still, so simulations never delay request handling.
+#[cfg(target_os = "linux")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn session_threads_run_below_the_runtime_priority() {
+    use auvswarm::session::{FAST_NICE, REALTIME_NICE};
+    let m = manager(SessionLimits::default());
+    let realtime = m
+        .create(CreateSession {
+            scenario: short_paper(5.0),
+            seed: None,
+            mode: RunMode::Realtime { speed: 1.0 },
+            autostart: false,
+        })
+        .unwrap();
+    let prefix = format!("sim-{}", &realtime.id().simple().to_string()[..8]);
+    let fast = m
+        .create(CreateSession {
+            scenario: short_paper(5.0),
+            seed: None,
+            mode: RunMode::Fast,
+            autostart: false,
+        })
+        .unwrap();
+    let fast_prefix = format!("sim-{}", &fast.id().simple().to_string()[..8]);
+    // The thread sets its own priority first thing; give it a bounded moment to start.
+    let mut seen = (Vec::new(), Vec::new());
+    for _ in 0..100 {
+        seen = (
+            niceness_of_threads(&prefix),
+            niceness_of_threads(&fast_prefix),
+        );
+        if seen.0 == [REALTIME_NICE] && seen.1 == [FAST_NICE] {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert_eq!(seen, (vec![REALTIME_NICE], vec![FAST_NICE]));
+    // The test's own threads keep the default.
+    assert!(niceness_of_threads("tokio-runtime").iter().all(|&n| n == 0));
+    m.stop_all();
+}

@@ -4,6 +4,7 @@
 //! to the session layer's types and reach every session through its `SessionHandle`.
 
 use std::collections::BTreeSet;
+use std::sync::Arc;
 
 use axum::extract::{FromRequestParts, Path, Query, State};
 use axum::http::request::Parts;
@@ -278,7 +279,7 @@ pub struct SessionListResponse {
 #[derive(Debug, Serialize)]
 pub struct StateResponse {
     /// Every vehicle's state.
-    pub state: Snapshot,
+    pub state: Arc<Snapshot>,
 }
 
 /// Telemetry rows as JSON.
@@ -618,8 +619,10 @@ pub async fn get_session_state(
     id: SessionId,
 ) -> Result<ApiJson<StateResponse>, ApiError> {
     let handle = session(&state, id)?;
+    // The published snapshot, not a round trip: a read must not queue behind the session's
+    // own CPU work (or behind other sessions' threads competing for the cores).
     Ok(ApiJson(StateResponse {
-        state: handle.snapshot().await?,
+        state: handle.latest_snapshot(),
     }))
 }
 

@@ -1,5 +1,7 @@
-//! The session actor: one blocking thread that owns the simulation, answers commands,
-//! steps the run at its pace and publishes snapshots, status, events and trigger instants.
+//! The session actor: one thread that owns the simulation, answers commands, steps the run
+//! at its pace and publishes snapshots, status, events and trigger instants. The thread is
+//! its own (not the runtime's blocking pool) and runs below the runtime's priority, so that
+//! simulations soak up spare CPU but never delay a request or a socket write.
 
 use std::sync::atomic::AtomicUsize;
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
@@ -26,6 +28,11 @@ const PUBLISH_EVERY: Duration = Duration::from_millis(16);
 const SLICE: Duration = Duration::from_millis(5);
 /// Idle wait (cancellation is noticed within this).
 const IDLE: Duration = Duration::from_millis(50);
+/// Nice value of a real-time session's thread: below the runtime's I/O threads (0), above
+/// fast sessions, so paced runs keep their deadlines while fast runs take what is left.
+pub const REALTIME_NICE: i32 = 5;
+/// Nice value of a fast session's thread: throughput work, served last.
+pub const FAST_NICE: i32 = 10;
 
 struct Actor {
     id: Uuid,
@@ -56,7 +63,7 @@ pub(super) fn spawn(
     max_subscribers: usize,
     cancel: CancellationToken,
     tracker: &TaskTracker,
-) -> SessionHandle {
+) -> Result<SessionHandle, SessionError> {
     let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(COMMAND_QUEUE);
     let mut actor = Actor {
         id,
@@ -89,9 +96,42 @@ pub(super) fn spawn(
     if autostart {
         actor.set_running();
     }
-    tracker.spawn_blocking(move || actor.run(cmd_rx, cancel));
-    handle
+    let nice = match mode {
+        RunMode::Realtime { .. } => REALTIME_NICE,
+        RunMode::Fast => FAST_NICE,
+    };
+    // The tracker waits on `done` so a graceful shutdown still waits for every session; the
+    // sender drops when the thread ends, however it ends.
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
+    std::thread::Builder::new()
+        // Linux keeps 15 bytes of a thread name: `sim-` and the id's first 8 hex digits fit.
+        .name(format!("sim-{}", &id.simple().to_string()[..8]))
+        .spawn(move || {
+            let _done = done_tx;
+            lower_thread_priority(nice);
+            actor.run(cmd_rx, cancel);
+        })
+        .map_err(|e| SessionError::LimitReached(format!("cannot start a session thread: {e}")))?;
+    tracker.spawn(async move {
+        let _ = done_rx.await;
+    });
+    Ok(handle)
 }
+
+/// Sets the calling thread's nice value (Linux: nice is per thread, and `who = 0` names the
+/// caller). Raising it needs no privilege; failure only costs responsiveness, so it is logged.
+#[cfg(target_os = "linux")]
+fn lower_thread_priority(nice: i32) {
+    // SAFETY: setpriority reads only its integer arguments.
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
+    if rc != 0 {
+        tracing::debug!(nice, error = %std::io::Error::last_os_error(), "could not lower the session thread's priority");
+    }
+}
+
+/// Elsewhere the session threads keep the default priority.
+#[cfg(not(target_os = "linux"))]
+fn lower_thread_priority(_nice: i32) {}
 
 fn placeholder_info(id: Uuid, sim: &Simulation, mode: RunMode) -> SessionInfo {
     SessionInfo {

@@ -6,6 +6,8 @@
 
 mod actor;
 
+pub use actor::{FAST_NICE, REALTIME_NICE};
+
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, RwLock};
@@ -411,6 +413,13 @@ impl SessionHandle {
         self.snapshot.clone()
     }
 
+    /// The snapshot last published, without a round trip to the actor: exact while the
+    /// session is not running, and at most one publish period (16 ms) plus one stepping
+    /// slice behind while it runs. Reads never wait for a busy simulation thread.
+    pub fn latest_snapshot(&self) -> Arc<Snapshot> {
+        self.snapshot.borrow().clone()
+    }
+
     /// Applied events and reconfigurations as they happen.
     pub fn subscribe_events(&self) -> broadcast::Receiver<Arc<LogEntry>> {
         self.events.subscribe()
@@ -607,7 +616,7 @@ impl SessionManager {
             limits.max_subscribers,
             cancel,
             &self.inner.tracker,
-        );
+        )?;
         let ordinal = self.inner.next_ordinal.fetch_add(1, Ordering::Relaxed) as u64;
         let mut map = self.inner.sessions.write().expect("registry lock");
         if map.len() >= limits.max_sessions {
