@@ -338,6 +338,8 @@ async fn serve(socket: WebSocket, conn: Connection) {
         tau_max,
     } = conn;
     let _guard = guard;
+    let counted_state = state.clone();
+    let _counted = crate::api::stream::connection::Counted::connect(&counted_state);
     let (sink, stream) = socket.split();
     let done = CancellationToken::new();
     let _done = done.clone().drop_guard();

@@ -190,7 +190,7 @@ impl Metrics {
             gauges.solves_in_flight
         );
 
-        out.push_str("# HELP auvswarm_ws_clients WebSocket stream clients connected now.\n");
+        out.push_str("# HELP auvswarm_ws_clients WebSocket clients connected now (JSON stream and Foxglove).\n");
         out.push_str("# TYPE auvswarm_ws_clients gauge\n");
         let _ = writeln!(out, "auvswarm_ws_clients {}", self.stream_clients());
         out.push_str(

@@ -528,3 +528,33 @@ async fn a_stalled_client_slows_neither_the_simulation_nor_the_others_and_is_dro
     }
     assert!(frames_for(&mut good, 1, Duration::from_millis(500)).await > 0);
 }
+
+/// The `auvswarm_ws_clients` value on `/metrics`.
+async fn ws_clients(app: &TestApp) -> f64 {
+    let text = app.get("/metrics").await.text().await.unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix("auvswarm_ws_clients "))
+        .expect("the gauge is exported")
+        .parse()
+        .unwrap()
+}
+
+#[tokio::test]
+async fn foxglove_connections_count_in_the_websocket_clients_gauge() {
+    let (app, state) = app().await;
+    let session = paper(&state);
+    assert_eq!(ws_clients(&app).await, 0.0);
+    let (mut ws, _) = connect(&app, session.id(), "foxglove.sdk.v1").await;
+    handshake(&mut ws).await;
+    assert_eq!(ws_clients(&app).await, 1.0);
+    ws.close(None).await.unwrap();
+    drop(ws);
+    let start = Instant::now();
+    while ws_clients(&app).await != 0.0 {
+        assert!(
+            start.elapsed() < WAIT,
+            "the gauge drops when the client leaves"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}

@@ -160,8 +160,16 @@ impl Close {
     }
 }
 
-/// Decrements the clients gauge however the connection ends.
-struct Counted<'a>(&'a AppState);
+/// Decrements the clients gauge however the connection ends (JSON stream and Foxglove alike).
+pub(crate) struct Counted<'a>(&'a AppState);
+
+impl<'a> Counted<'a> {
+    /// Counts one more WebSocket client until dropped.
+    pub(crate) fn connect(state: &'a AppState) -> Self {
+        state.metrics().stream_connected();
+        Counted(state)
+    }
+}
 
 impl Drop for Counted<'_> {
     fn drop(&mut self) {
@@ -179,8 +187,7 @@ pub async fn serve(socket: WebSocket, conn: Connection) {
         fleet,
         subscription,
     } = conn;
-    state.metrics().stream_connected();
-    let _counted = Counted(&state);
+    let _counted = Counted::connect(&state);
     let _guard = guard;
     tracing::debug!(session.id = %handle.id(), "stream opened");
 
