@@ -87,7 +87,7 @@ async fn control_state_machine_and_injection() {
         .unwrap();
     assert_eq!(h.info().state, SessionState::Created);
     assert!(matches!(
-        h.control(ControlAction::Pause).await,
+        h.control(ControlAction::Pause {}).await,
         Err(SessionError::Conflict(_))
     ));
     let info = h.control(ControlAction::Step { steps: 10 }).await.unwrap();
@@ -135,10 +135,10 @@ async fn control_state_machine_and_injection() {
     h.control(ControlAction::Speed { speed: 100.0 })
         .await
         .unwrap();
-    h.control(ControlAction::Resume).await.unwrap();
+    h.control(ControlAction::Resume {}).await.unwrap();
     wait_for(&h, SessionState::Finished).await;
     assert!(matches!(
-        h.control(ControlAction::Resume).await,
+        h.control(ControlAction::Resume {}).await,
         Err(SessionError::Conflict(_))
     ));
     assert!(m.remove(h.id()).is_some());
@@ -178,7 +178,7 @@ async fn export_then_replay_is_bit_identical() {
         .await
         .unwrap();
     assert!(a.applied.is_some());
-    h.control(ControlAction::Resume).await.unwrap();
+    h.control(ControlAction::Resume {}).await.unwrap();
     wait_for(&h, SessionState::Finished).await;
     let replay = h.export().await.unwrap();
     assert_eq!(replay.events.len(), 4, "{:?}", replay.events);

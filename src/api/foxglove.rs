@@ -32,15 +32,13 @@ use tokio::sync::{mpsc, watch};
 use tokio::time::{MissedTickBehavior, interval, timeout};
 use tokio_util::sync::CancellationToken;
 use tracing::Instrument;
-use uuid::Uuid;
 
 use super::error::{ApiError, ErrorCode};
 use super::state::AppState;
-use super::stream::StreamQuery;
-use super::stream::connection::Subscription;
-use super::stream::protocol::{DEFAULT_RATE_HZ, check_rate};
+use super::stream::connection::{Subscription, session_end_close};
+use super::stream::{PreUpgrade, StreamQuery, ensure_ready};
 use crate::core::sim::{SimStatus, Snapshot};
-use crate::session::{SessionError, SessionHandle, SubscriberGuard};
+use crate::session::{SessionHandle, SubscriberGuard};
 use crate::signals::{
     self, Control, MESSAGE_ENCODING, Observer, SCHEMA_ENCODING, Topic, Trigger, VehicleState,
     VehicleView, time_ns,
@@ -225,38 +223,13 @@ pub async fn foxglove_session(
     query: Result<Query<StreamQuery>, axum::extract::rejection::QueryRejection>,
     upgrade: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
 ) -> Result<Response, ApiError> {
-    let Query(query) = query.map_err(|e| {
-        ApiError::new(
-            ErrorCode::BadRequest,
-            format!("invalid query string: {}", e.body_text()),
-        )
-    })?;
-    let handle = Uuid::parse_str(&id)
-        .ok()
-        .and_then(|id| state.sessions().get(id))
-        .ok_or_else(|| ApiError::from(SessionError::NotFound))?;
-    let fleet: Vec<u32> = handle
-        .snapshots()
-        .borrow()
-        .vehicles
-        .iter()
-        .map(|v| v.id)
-        .collect();
-    let rate_hz = check_rate(query.rate_hz.unwrap_or(DEFAULT_RATE_HZ))
-        .map_err(|m| ApiError::new(ErrorCode::BadRequest, m))?;
-    let vehicles = Subscription::new(&fleet, rate_hz, vehicle_ids(&query)?.as_deref())
-        .map_err(|m| ApiError::new(ErrorCode::BadRequest, m))?;
-    let upgrade = upgrade
-        .map_err(|e| {
-            ApiError::new(
-                ErrorCode::BadRequest,
-                format!(
-                    "this route only serves WebSocket upgrades: {}",
-                    e.body_text()
-                ),
-            )
-        })?
-        .protocols(SUBPROTOCOLS);
+    let PreUpgrade {
+        handle,
+        subscription: vehicles,
+        upgrade,
+        ..
+    } = PreUpgrade::check(&state, &id, query, upgrade)?;
+    let upgrade = upgrade.protocols(SUBPROTOCOLS);
     // The protocol says the server must pick a subprotocol it speaks; without one the
     // client could not tell this from any other WebSocket, so the upgrade is refused.
     if upgrade.selected_protocol().is_none() {
@@ -268,12 +241,7 @@ pub async fn foxglove_session(
             ),
         ));
     }
-    if !state.is_ready() {
-        return Err(ApiError::new(
-            ErrorCode::ShuttingDown,
-            "the server is shutting down",
-        ));
-    }
+    ensure_ready(&state)?;
     let guard = handle.subscribe().map_err(ApiError::from)?;
     // The saturation limits travel in every control message; read them once.
     let tau_max = handle.export().await?.scenario.tau_max;
@@ -295,22 +263,6 @@ pub async fn foxglove_session(
                 .track_future(serve(socket, conn).instrument(span))
         })
         .into_response())
-}
-
-fn vehicle_ids(query: &StreamQuery) -> Result<Option<Vec<u32>>, ApiError> {
-    let Some(list) = &query.vehicles else {
-        return Ok(None);
-    };
-    list.split(',')
-        .map(|s| s.trim().parse::<u32>())
-        .collect::<Result<Vec<_>, _>>()
-        .map(Some)
-        .map_err(|_| {
-            ApiError::new(
-                ErrorCode::BadRequest,
-                format!("vehicles: expected comma-separated follower ids like 1,3,5, got `{list}`"),
-            )
-        })
 }
 
 struct Connection {
@@ -488,11 +440,8 @@ impl Writer {
     }
 
     async fn session_ended(&mut self, shutdown: &CancellationToken) {
-        if shutdown.is_cancelled() {
-            self.close(close_code::AWAY, "server shutting down").await;
-        } else {
-            self.close(close_code::NORMAL, "session deleted").await;
-        }
+        let (code, reason) = session_end_close(shutdown);
+        self.close(code, reason).await;
     }
 
     /// One tick: the trigger instants up to the latest snapshot, then (when it changed) the

@@ -123,64 +123,19 @@ fn check_speed(field: &str, speed: f64) -> Result<(), ApiError> {
     }
 }
 
-/// `POST /v1/sessions/{id}/control`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(tag = "action", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ControlRequest {
-    /// `created` → `running`.
-    Start {},
-    /// `running` → `paused`.
-    Pause {},
-    /// `paused` → `running`.
-    Resume {},
-    /// Run `steps` samples (default 1) from `created` or `paused`, then pause.
-    Step {
-        /// Samples to run, >= 1.
-        #[serde(default = "one")]
-        steps: u64,
-    },
-    /// Run until simulated time `t`, then pause.
-    RunUntil {
-        /// Simulated time, s.
-        t: f64,
-    },
-    /// Change the real-time speed.
-    Speed {
-        /// Simulated seconds per wall second.
-        speed: f64,
-    },
-}
-
-fn one() -> u64 {
-    1
-}
-
-impl ControlRequest {
-    fn into_action(self) -> Result<ControlAction, ApiError> {
-        Ok(match self {
-            ControlRequest::Start {} => ControlAction::Start,
-            ControlRequest::Pause {} => ControlAction::Pause,
-            ControlRequest::Resume {} => ControlAction::Resume,
-            ControlRequest::Step { steps } => {
-                if steps == 0 || steps > MAX_STEPS_PER_CALL {
-                    return Err(invalid(
-                        "steps",
-                        format!("must be 1..={MAX_STEPS_PER_CALL}; use run_until for longer runs"),
-                    ));
-                }
-                ControlAction::Step { steps }
-            }
-            ControlRequest::RunUntil { t } => {
-                if !(t.is_finite() && t >= 0.0) {
-                    return Err(invalid("t", format!("must be a time >= 0 s, got {t}")));
-                }
-                ControlAction::RunUntil { t }
-            }
-            ControlRequest::Speed { speed } => {
-                check_speed("speed", speed)?;
-                ControlAction::Speed { speed }
-            }
-        })
+/// Checks a control action's numbers before asking the session, so bad input is 422 in any
+/// session state.
+fn check_action(action: ControlAction) -> Result<ControlAction, ApiError> {
+    match action {
+        ControlAction::Step { steps } if steps == 0 || steps > MAX_STEPS_PER_CALL => Err(invalid(
+            "steps",
+            format!("must be 1..={MAX_STEPS_PER_CALL}; use run_until for longer runs"),
+        )),
+        ControlAction::RunUntil { t } if !(t.is_finite() && t >= 0.0) => {
+            Err(invalid("t", format!("must be a time >= 0 s, got {t}")))
+        }
+        ControlAction::Speed { speed } => check_speed("speed", speed).map(|_| action),
+        _ => Ok(action),
     }
 }
 
@@ -605,10 +560,10 @@ pub async fn delete_session(
 pub async fn control_session(
     State(state): State<AppState>,
     id: SessionId,
-    ApiJson(req): ApiJson<ControlRequest>,
+    ApiJson(action): ApiJson<ControlAction>,
 ) -> Result<ApiJson<SessionResponse>, ApiError> {
     let handle = session(&state, id)?;
-    let action = req.into_action()?;
+    let action = check_action(action)?;
     let info = handle.control(action).await?;
     Ok(ApiJson(SessionResponse { session: info }))
 }
@@ -868,10 +823,10 @@ mod tests {
             ModeRequest::Realtime { speed: 1.0 }
         );
         assert!(parse::<ModeRequest>(br#"{"kind": "fast", "speed": 2}"#).is_err());
-        assert!(parse::<ControlRequest>(br#"{"action": "start", "steps": 2}"#).is_err());
+        assert!(parse::<ControlAction>(br#"{"action": "start", "steps": 2}"#).is_err());
         assert_eq!(
-            parse::<ControlRequest>(br#"{"action": "step"}"#).unwrap(),
-            ControlRequest::Step { steps: 1 }
+            parse::<ControlAction>(br#"{"action": "step"}"#).unwrap(),
+            ControlAction::Step { steps: 1 }
         );
     }
 

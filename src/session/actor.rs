@@ -478,7 +478,7 @@ impl Actor {
         let state = self.state;
         let ended = matches!(state, Finished | Failed);
         match action {
-            ControlAction::Start => match state {
+            ControlAction::Start {} => match state {
                 Created => self.set_running(),
                 _ => {
                     return Err(conflict(format!(
@@ -487,7 +487,7 @@ impl Actor {
                     )));
                 }
             },
-            ControlAction::Pause => match state {
+            ControlAction::Pause {} => match state {
                 Running => self.pause(),
                 _ => {
                     return Err(conflict(format!(
@@ -496,7 +496,7 @@ impl Actor {
                     )));
                 }
             },
-            ControlAction::Resume => match state {
+            ControlAction::Resume {} => match state {
                 Paused => self.set_running(),
                 _ => {
                     return Err(conflict(format!(

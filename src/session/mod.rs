@@ -155,12 +155,13 @@ pub struct SessionInfo {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "action", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ControlAction {
+    // Braces, not unit variants: serde checks unknown fields only on struct variants.
     /// Created → running.
-    Start,
+    Start {},
     /// Running → paused.
-    Pause,
+    Pause {},
     /// Paused → running.
-    Resume,
+    Resume {},
     /// Created or paused: run this many samples now, then pause.
     Step {
         /// Samples (1..=MAX_STEPS_PER_CALL).

@@ -738,7 +738,7 @@ async fn two_hundred_subscribers_at_20_hz() {
         clients.push(ws);
     }
     session
-        .control(auvswarm::session::ControlAction::Start)
+        .control(auvswarm::session::ControlAction::Start {})
         .await
         .unwrap();
     let start = Instant::now();

@@ -160,6 +160,16 @@ impl Close {
     }
 }
 
+/// The close frame for a socket whose session's actor stopped: 1001 when the server is
+/// shutting down (which wins the race only sometimes, so it is checked here), else 1000.
+pub(crate) fn session_end_close(shutdown: &CancellationToken) -> (u16, &'static str) {
+    if shutdown.is_cancelled() {
+        (close_code::AWAY, "server shutting down")
+    } else {
+        (close_code::NORMAL, "session deleted")
+    }
+}
+
 /// Decrements the clients gauge however the connection ends (JSON stream and Foxglove alike).
 pub(crate) struct Counted<'a>(&'a AppState);
 
@@ -373,11 +383,8 @@ impl Writer {
     /// The session's actor stopped: deleted, or stopped by the shutdown (which wins the
     /// race only sometimes, so it is checked here too).
     async fn session_ended(&mut self, shutdown: &CancellationToken) {
-        if shutdown.is_cancelled() {
-            self.close(close_code::AWAY, "server shutting down").await;
-        } else {
-            self.close(close_code::NORMAL, "session deleted").await;
-        }
+        let (code, reason) = session_end_close(shutdown);
+        self.close(code, reason).await;
     }
 
     /// One state tick: the latest snapshot if it changed, with the trigger instants since
@@ -721,7 +728,7 @@ mod tests {
         let (tx, _rx) = mpsc::channel(1);
         let control = |id| ClientMessage {
             id: Some(RequestId::Number(id)),
-            frame: ClientFrame::Control(ControlAction::Pause),
+            frame: ClientFrame::Control(ControlAction::Pause {}),
         };
         assert!(dispatch(control(1), &fleet, &mut sub, &tx).is_none());
         let Some(Outgoing::Frame(busy)) = dispatch(control(2), &fleet, &mut sub, &tx) else {

@@ -463,7 +463,7 @@ mod tests {
             ClientFrame::Control(ControlAction::Step { steps: 10 })
         );
         let m = parse(json!({"type": "control", "action": "pause"})).unwrap();
-        assert_eq!(m.frame, ClientFrame::Control(ControlAction::Pause));
+        assert_eq!(m.frame, ClientFrame::Control(ControlAction::Pause {}));
         assert_eq!(
             parse(json!({"type": "ping"})).unwrap().frame,
             ClientFrame::Ping
