@@ -19,7 +19,7 @@ use tokio_tungstenite::tungstenite::http::HeaderValue;
 use tokio_tungstenite::tungstenite::{self, Message};
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
-use crate::helpers::{TestApp, WAIT, spawn_with_state};
+use crate::helpers::{TestApp, WAIT, spawn_with_state, ws_refused};
 
 type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
 
@@ -71,23 +71,6 @@ async fn connect(app: &TestApp, id: impl std::fmt::Display, protocols: &str) -> 
         .unwrap()
         .to_owned();
     (ws, chosen)
-}
-
-/// The HTTP answer to an upgrade the server refused.
-async fn refused(req: tungstenite::handshake::client::Request) -> (u16, Value) {
-    match tokio_tungstenite::connect_async(req).await {
-        Err(tungstenite::Error::Http(response)) => {
-            let status = response.status().as_u16();
-            let body = response
-                .body()
-                .as_deref()
-                .map(|b| serde_json::from_slice(b).expect("a JSON envelope"))
-                .unwrap_or(Value::Null);
-            (status, body)
-        }
-        Err(e) => panic!("expected an HTTP refusal, got {e}"),
-        Ok(_) => panic!("expected an HTTP refusal, got an upgrade"),
-    }
 }
 
 enum Frame {
@@ -402,7 +385,7 @@ async fn other_or_missing_subprotocols_and_unknown_sessions_are_refused_before_t
     let (app, state) = app().await;
     let session = paper(&state);
     for offered in [None, Some("foxglove.websocket.v2"), Some("chat")] {
-        let (status, body) = refused(request(&app, session.id(), offered)).await;
+        let (status, body) = ws_refused(request(&app, session.id(), offered)).await;
         assert_eq!(status, 400, "{offered:?}");
         assert_eq!(body["error"]["code"], "bad_request");
         assert!(
@@ -413,7 +396,7 @@ async fn other_or_missing_subprotocols_and_unknown_sessions_are_refused_before_t
             "{body}"
         );
     }
-    let (status, body) = refused(request(
+    let (status, body) = ws_refused(request(
         &app,
         "7d1f0c35-3a4b-4f2e-9a71-0c1d2e3f4a5b",
         Some("foxglove.sdk.v1"),

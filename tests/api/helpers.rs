@@ -148,3 +148,24 @@ pub async fn assert_error(response: reqwest::Response, status: u16, code: &str) 
     );
     message.to_owned()
 }
+
+/// The HTTP answer to a WebSocket upgrade the server refused: its status and JSON envelope.
+pub async fn ws_refused<R>(req: R) -> (u16, Value)
+where
+    R: tokio_tungstenite::tungstenite::client::IntoClientRequest + Unpin,
+{
+    use tokio_tungstenite::tungstenite;
+    match tokio_tungstenite::connect_async(req).await {
+        Err(tungstenite::Error::Http(response)) => {
+            let status = response.status().as_u16();
+            let body = response
+                .body()
+                .as_deref()
+                .map(|b| serde_json::from_slice(b).expect("a JSON envelope"))
+                .unwrap_or(Value::Null);
+            (status, body)
+        }
+        Err(e) => panic!("expected an HTTP refusal, got {e}"),
+        Ok(_) => panic!("expected an HTTP refusal, got an upgrade"),
+    }
+}

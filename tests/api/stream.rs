@@ -12,11 +12,11 @@ use auvswarm::session::{CreateSession, RunMode, SessionHandle};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use tokio::net::{TcpSocket, TcpStream};
+use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
-use tokio_tungstenite::tungstenite::{self, Message};
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
 
-use crate::helpers::{TestApp, WAIT, assert_error, spawn_with_state};
+use crate::helpers::{TestApp, WAIT, assert_error, spawn_with_state, ws_refused};
 
 type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
 
@@ -53,23 +53,6 @@ async fn connect(app: &TestApp, id: impl std::fmt::Display, query: &str) -> Ws {
     .expect("upgrade accepted");
     assert_eq!(response.status(), 101);
     ws
-}
-
-/// The HTTP answer to an upgrade the server refused.
-async fn refused(url: &str) -> (u16, Value) {
-    match tokio_tungstenite::connect_async(url).await {
-        Err(tungstenite::Error::Http(response)) => {
-            let status = response.status().as_u16();
-            let body = response
-                .body()
-                .as_deref()
-                .map(|b| serde_json::from_slice(b).expect("a JSON envelope"))
-                .unwrap_or(Value::Null);
-            (status, body)
-        }
-        Err(e) => panic!("expected an HTTP refusal, got {e}"),
-        Ok(_) => panic!("expected an HTTP refusal, got an upgrade"),
-    }
 }
 
 /// The next text frame as JSON (WebSocket pings skipped); panics on close or timeout.
@@ -572,7 +555,7 @@ async fn the_subscriber_limit_refuses_the_upgrade_with_429() {
     let mut a = connect(&app, session.id(), "").await;
     next_of(&mut a, "hello").await;
     let b = connect(&app, session.id(), "").await;
-    let (status, body) = refused(&stream_url(&app, session.id(), "")).await;
+    let (status, body) = ws_refused(&stream_url(&app, session.id(), "")).await;
     assert_eq!(status, 429);
     assert_eq!(body["error"]["code"], "too_many_requests", "{body}");
     // A place frees when a client leaves.
@@ -590,9 +573,9 @@ async fn the_subscriber_limit_refuses_the_upgrade_with_429() {
 async fn the_upgrade_is_checked_before_it_happens() {
     let (app, state) = app_with(Config::default()).await;
     let session = paper(&state, REALTIME, false);
-    let (status, body) = refused(&stream_url(&app, uuid::Uuid::new_v4(), "")).await;
+    let (status, body) = ws_refused(&stream_url(&app, uuid::Uuid::new_v4(), "")).await;
     assert_eq!(status, 404, "{body}");
-    let (status, _) = refused(&stream_url(&app, "not-a-uuid", "")).await;
+    let (status, _) = ws_refused(&stream_url(&app, "not-a-uuid", "")).await;
     assert_eq!(status, 404);
     for query in [
         "?rate_hz=0",
@@ -602,7 +585,7 @@ async fn the_upgrade_is_checked_before_it_happens() {
         "?vehicles=1,x",
         "?colour=red",
     ] {
-        let (status, body) = refused(&stream_url(&app, session.id(), query)).await;
+        let (status, body) = ws_refused(&stream_url(&app, session.id(), query)).await;
         assert_eq!(status, 400, "{query}: {body}");
         assert_eq!(body["error"]["code"], "bad_request", "{query}: {body}");
     }
@@ -623,10 +606,10 @@ async fn the_token_is_required_and_may_come_in_the_query() {
     })
     .await;
     let session = paper(&state, REALTIME, false);
-    let (status, body) = refused(&stream_url(&app, session.id(), "")).await;
+    let (status, body) = ws_refused(&stream_url(&app, session.id(), "")).await;
     assert_eq!(status, 401);
     assert_eq!(body["error"]["code"], "unauthorized");
-    let (status, _) = refused(&stream_url(&app, session.id(), "?token=wrong")).await;
+    let (status, _) = ws_refused(&stream_url(&app, session.id(), "?token=wrong")).await;
     assert_eq!(status, 401);
 
     let mut ws = connect(&app, session.id(), &format!("?token={token}&rate_hz=5")).await;
