@@ -1414,10 +1414,13 @@ components:
         scenario:
           $ref: "#/components/schemas/Scenario"
         events:
-          description: Events injected at run time, in the order they applied; `at` is their sample time.
+          description: Events injected at run time, in the order they applied; `at` is their sample time. A replay injects them again (logged `injected`), after the scenario's own events at a shared sample, so its event log and recording are the original's.
           type: array
           items:
             $ref: "#/components/schemas/ScheduledEvent"
+        mode:
+          description: How the session was paced when exported; a replay runs the same way unless the request gives `mode` or `speed`.
+          $ref: "#/components/schemas/RunMode"
     ExportResponse:
       type: object
       additionalProperties: false

@@ -42,6 +42,7 @@ async fn fast_session_runs_to_the_end_and_reports_the_paper_reconfigurations() {
     let h = m
         .create(CreateSession {
             scenario: scenario::paper(),
+            injected: Vec::new(),
             seed: None,
             mode: RunMode::Fast,
             autostart: true,
@@ -80,6 +81,7 @@ async fn control_state_machine_and_injection() {
     let h = m
         .create(CreateSession {
             scenario: short_paper(5.0),
+            injected: Vec::new(),
             seed: Some(3),
             mode: RunMode::Realtime { speed: 1.0 },
             autostart: false,
@@ -151,6 +153,7 @@ async fn export_then_replay_is_bit_identical() {
     let h = m
         .create(CreateSession {
             scenario: short_paper(6.0),
+            injected: Vec::new(),
             seed: Some(9),
             mode: RunMode::Fast,
             autostart: false,
@@ -186,7 +189,8 @@ async fn export_then_replay_is_bit_identical() {
     let back: auvswarm::session::Replay = serde_json::from_str(&text).unwrap();
     let h2 = m
         .create(CreateSession {
-            scenario: back.into_scenario(),
+            scenario: back.scenario,
+            injected: back.events,
             seed: None,
             mode: RunMode::Fast,
             autostart: true,
@@ -211,6 +215,7 @@ async fn limits_are_enforced() {
     });
     let req = |s| CreateSession {
         scenario: s,
+        injected: Vec::new(),
         seed: None,
         mode: RunMode::Fast,
         autostart: false,
@@ -261,6 +266,7 @@ async fn session_threads_run_below_the_runtime_priority() {
     let realtime = m
         .create(CreateSession {
             scenario: short_paper(5.0),
+            injected: Vec::new(),
             seed: None,
             mode: RunMode::Realtime { speed: 1.0 },
             autostart: false,
@@ -270,6 +276,7 @@ async fn session_threads_run_below_the_runtime_priority() {
     let fast = m
         .create(CreateSession {
             scenario: short_paper(5.0),
+            injected: Vec::new(),
             seed: None,
             mode: RunMode::Fast,
             autostart: false,

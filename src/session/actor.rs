@@ -414,6 +414,7 @@ impl Actor {
                 let _ = reply.send(Ok(Replay {
                     scenario: self.sim.scenario().clone(),
                     events,
+                    mode: Some(self.mode),
                 }));
             }
             Command::Topology(reply) => {

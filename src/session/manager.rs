@@ -110,8 +110,17 @@ impl SessionManager {
         if scenario.telemetry.max_rows == 0 || scenario.telemetry.max_rows > keep {
             scenario.telemetry.max_rows = keep;
         }
-        let sim = crate::core::sim::Simulation::new(scenario, req.seed)
+        let mut sim = crate::core::sim::Simulation::new(scenario, req.seed)
             .map_err(|e| SessionError::Invalid(e).within("scenario"))?;
+        // After the scenario's own events, in their order: at a shared sample they apply
+        // after the scenario's, as they did live.
+        for (i, e) in req.injected.into_iter().enumerate() {
+            sim.schedule(Some(e.at), e.event).map_err(|err| {
+                SessionError::Invalid(err)
+                    .reroot("event", &format!("events[{i}]"))
+                    .reroot("at", &format!("events[{i}].at"))
+            })?;
+        }
         let id = Uuid::new_v4();
         let cancel = self.inner.cancel.child_token();
         let handle = actor::spawn(

@@ -281,23 +281,21 @@ impl ControlAction {
     }
 }
 
-/// What a client needs to rerun a session bit for bit.
+/// What a client needs to rerun a session bit for bit: the export, which
+/// `POST /v1/sessions` takes back as `{"replay": ...}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Replay {
-    /// The scenario as run (seed inside).
+    /// The scenario as run (seed inside), without the injected events.
     pub scenario: Scenario,
-    /// Events injected at run time, in the order they were applied; `at` is their sample time.
+    /// Events injected at run time, in the order they were applied; `at` is their sample
+    /// time. A replay injects them again (logged `injected`, as they were).
+    #[serde(default)]
     pub events: Vec<ScheduledEvent>,
-}
-
-impl Replay {
-    /// The scenario that reproduces the run: the injected events appended to the scenario's.
-    pub fn into_scenario(self) -> Scenario {
-        let mut s = self.scenario;
-        s.events.extend(self.events);
-        s
-    }
+    /// How the session was paced when exported; a replay runs the same way unless the
+    /// request says otherwise (absent in exports written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<RunMode>,
 }
 
 /// The result of an injection.
@@ -440,8 +438,11 @@ impl From<SimError> for SessionError {
 /// A request to create a session.
 #[derive(Debug, Clone)]
 pub struct CreateSession {
-    /// The scenario (replays: with the injected events appended).
+    /// The scenario.
     pub scenario: Scenario,
+    /// Events injected before the start, as a replay does (logged `injected`); errors name
+    /// them `events[i]`.
+    pub injected: Vec<ScheduledEvent>,
     /// Seed override.
     pub seed: Option<u64>,
     /// Clock mode.

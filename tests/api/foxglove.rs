@@ -34,6 +34,7 @@ fn paper(state: &AppState) -> SessionHandle {
         .sessions()
         .create(CreateSession {
             scenario: preset("paper").expect("the paper preset"),
+            injected: Vec::new(),
             seed: None,
             mode: RunMode::Realtime { speed: 1.0 },
             autostart: true,
@@ -478,6 +479,7 @@ async fn a_stalled_client_slows_neither_the_simulation_nor_the_others_and_is_dro
         .sessions()
         .create(CreateSession {
             scenario: preset("paper").unwrap(),
+            injected: Vec::new(),
             seed: None,
             mode: RunMode::Realtime { speed },
             autostart: true,

@@ -130,6 +130,7 @@ async fn server_limits_say_the_same_through_the_api_and_the_session_layer() {
         manager
             .create(CreateSession {
                 scenario,
+                injected: Vec::new(),
                 seed: None,
                 mode: RunMode::Fast,
                 autostart: false,

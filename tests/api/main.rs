@@ -12,6 +12,7 @@ mod foxglove;
 mod input;
 mod ops;
 mod recording;
+mod replay;
 mod sessions;
 mod shutdown;
 mod stream;

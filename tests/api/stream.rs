@@ -32,6 +32,7 @@ fn paper(state: &AppState, mode: RunMode, autostart: bool) -> SessionHandle {
         .sessions()
         .create(CreateSession {
             scenario: preset("paper").expect("the paper preset"),
+            injected: Vec::new(),
             seed: None,
             mode,
             autostart,

@@ -20,7 +20,7 @@ use super::state::AppState;
 use crate::core::de::{from_value, join_path};
 use crate::core::error::SimError;
 use crate::core::scenario;
-use crate::session::{ControlAction, CreateSession, DEFAULT_SPEED, RunMode};
+use crate::session::{ControlAction, CreateSession, DEFAULT_SPEED, Replay, RunMode};
 
 pub(super) fn invalid(field: &str, message: impl Into<String>) -> ApiError {
     ApiError::from(SimError::invalid(field, message))
@@ -97,17 +97,21 @@ pub async fn create_session(
         ));
     }
     let prefix = req.source.prefix();
-    let scenario = match req.source {
-        Source::Scenario(s) | Source::Bare(s) => *s,
-        Source::Preset(name) => scenario::preset(&name).ok_or_else(|| {
-            invalid(
-                "preset",
-                format!(
-                    "unknown preset {name:?} (known: {})",
-                    scenario::PRESETS.join(", ")
-                ),
-            )
-        })?,
+    let mut replay_mode = None;
+    let (scenario, injected) = match req.source {
+        Source::Scenario(s) | Source::Bare(s) => (*s, Vec::new()),
+        Source::Preset(name) => (
+            scenario::preset(&name).ok_or_else(|| {
+                invalid(
+                    "preset",
+                    format!(
+                        "unknown preset {name:?} (known: {})",
+                        scenario::PRESETS.join(", ")
+                    ),
+                )
+            })?,
+            Vec::new(),
+        ),
         Source::Replay(replay) => {
             if req.seed.is_some() {
                 return Err(invalid(
@@ -115,22 +119,36 @@ pub async fn create_session(
                     "a replay carries its own seed; leave `seed` out",
                 ));
             }
-            // The engine orders same-sample events by insertion: appended after the
-            // scenario's own, the injected events apply in the order they did live.
-            replay.into_scenario()
+            let Replay {
+                scenario,
+                events,
+                mode,
+            } = *replay;
+            replay_mode = mode;
+            (scenario, events)
         }
     };
-    let (mode, speed_beside) = run_mode(req.mode, req.speed)?;
+    let (mode, speed_beside) = match (replay_mode, &req.mode, req.speed) {
+        // The export's mode, unless the request says otherwise.
+        (Some(mode), None, None) => (mode, false),
+        _ => run_mode(req.mode, req.speed)?,
+    };
     let handle = state
         .sessions()
         .create(CreateSession {
             scenario,
+            injected,
             seed: req.seed,
             mode,
             autostart: req.autostart,
         })
         .map_err(|e| {
             let e = e.reroot("scenario", prefix);
+            let e = if prefix == "replay.scenario" {
+                e.reroot("events", "replay.events")
+            } else {
+                e
+            };
             ApiError::from(if speed_beside {
                 e.reroot("mode.speed", "speed")
             } else {
