@@ -483,7 +483,7 @@ paths:
     get:
       operationId: get_session_state
       summary: Latest snapshot
-      description: Every vehicle's pose η, velocity ν, actuator output τ, formation error and bounds, parent, communication and fault status, as last published by the session (exact while it is not running, at most about 20 ms behind while it runs).
+      description: Every vehicle's pose η, velocity ν, actuator output τ, formation error and bounds, parent, communication and fault status, as last published by the session (exact while it is not running, at most about 20 ms behind while it runs), with the session's own state in `session_state`.
       tags: [sessions]
       responses:
         "200":
@@ -568,7 +568,7 @@ paths:
     get:
       operationId: get_session_summary
       summary: Run summary
-      description: The same summary as the CLI's `summary.json`, so far or final; `reconfigurations` lists every tree and formation change.
+      description: "The same summary as the CLI's `summary.json`, so far or final; `reconfigurations` lists every tree and formation change. A session that has run no sample yet has nothing to summarise (its figures would be zeros that look like results): 409 `conflict` until it is started or stepped."
       tags: [sessions]
       responses:
         "200":
@@ -580,6 +580,8 @@ paths:
         "401":
           $ref: "#/components/responses/Error"
         "404":
+          $ref: "#/components/responses/Error"
+        "409":
           $ref: "#/components/responses/Error"
         "410":
           $ref: "#/components/responses/Error"
@@ -1924,7 +1926,23 @@ components:
       required: [state]
       properties:
         state:
-          $ref: "#/components/schemas/Snapshot"
+          $ref: "#/components/schemas/SessionSnapshot"
+    SessionSnapshot:
+      description: A snapshot with the session's state (`session_state`) beside the simulation's `status`, which says only whether samples remain (`running` for a session that is paused or not yet started).
+      type: object
+      additionalProperties: false
+      required: [session_state, t, step, total_steps, status, leader, current, vehicles]
+      properties:
+        session_state: { $ref: "#/components/schemas/SessionState" }
+        t: { type: number }
+        step: { type: integer, minimum: 0 }
+        total_steps: { type: integer, minimum: 0 }
+        status: { $ref: "#/components/schemas/SimStatus" }
+        leader: { $ref: "#/components/schemas/Vec6" }
+        current: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
+        vehicles:
+          type: array
+          items: { $ref: "#/components/schemas/VehicleSnapshot" }
     TelemetryRow:
       type: object
       additionalProperties: false

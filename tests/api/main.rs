@@ -16,3 +16,4 @@ mod replay;
 mod sessions;
 mod shutdown;
 mod stream;
+mod truth;

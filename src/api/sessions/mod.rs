@@ -216,7 +216,10 @@ pub async fn get_session_state(
     // The published snapshot, not a round trip: a read must not queue behind the session's
     // own CPU work (or behind other sessions' threads competing for the cores).
     Ok(ApiJson(StateResponse {
-        state: handle.latest_snapshot(),
+        state: SessionSnapshot {
+            session_state: handle.info().state,
+            snapshot: handle.latest_snapshot(),
+        },
     }))
 }
 
@@ -276,13 +279,19 @@ pub async fn get_session_telemetry(
     }
 }
 
-/// `GET /v1/sessions/{id}/summary`: the CLI's summary, so far or final.
+/// `GET /v1/sessions/{id}/summary`: the CLI's summary, so far or final; 409 while the
+/// session has run no sample (a summary of nothing would report zeros as results).
 pub async fn get_session_summary(
     PathSession(handle): PathSession,
 ) -> Result<ApiJson<SummaryResponse>, ApiError> {
-    Ok(ApiJson(SummaryResponse {
-        summary: handle.summary().await?,
-    }))
+    let summary = handle.summary().await?;
+    if summary.samples == 0 {
+        return Err(ApiError::new(
+            ErrorCode::Conflict,
+            "the session has run no sample yet, so there is nothing to summarise: start or step it first",
+        ));
+    }
+    Ok(ApiJson(SummaryResponse { summary }))
 }
 
 /// `POST /v1/sessions/{id}/events`: 200 when applied now, 202 when scheduled for `at`.

@@ -10,7 +10,7 @@ use crate::core::de::from_value;
 use crate::core::formation::{SlotAssignment, Tree};
 use crate::core::scenario::{Event, Scenario, ScheduledEvent};
 use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, TelemetryRow};
-use crate::session::{Replay, SessionInfo};
+use crate::session::{Replay, SessionInfo, SessionState};
 
 /// `POST /v1/sessions`: exactly one of `scenario`, `preset` or `replay` with run options,
 /// or a bare scenario (what `auvswarm scenario NAME` prints) with none.
@@ -210,8 +210,20 @@ pub struct SessionListResponse {
 /// The latest snapshot of a session.
 #[derive(Debug, Serialize)]
 pub struct StateResponse {
-    /// Every vehicle's state.
-    pub state: Arc<Snapshot>,
+    /// Every vehicle's state, and the session's.
+    pub state: SessionSnapshot,
+}
+
+/// A snapshot with the session's lifecycle state beside the simulation's `status` (which
+/// says only whether samples remain: `running` for a session that is paused or not yet
+/// started).
+#[derive(Debug, Serialize)]
+pub struct SessionSnapshot {
+    /// Created, running, paused, finished or failed: what the session is doing.
+    pub session_state: SessionState,
+    /// The snapshot.
+    #[serde(flatten)]
+    pub snapshot: Arc<Snapshot>,
 }
 
 /// Telemetry rows as JSON.
