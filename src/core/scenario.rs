@@ -536,6 +536,45 @@ pub fn validate_slots(field: &str, slots: &[[f64; 3]]) -> Result<(), SimError> {
         for (c, x) in s.iter().enumerate() {
             check_finite(&format!("{field}[{j}][{c}]"), *x)?;
         }
+        check_slot_place(
+            &format!("{field}[{j}]"),
+            s,
+            slots[..j].iter().enumerate(),
+            field,
+        )?;
+    }
+    Ok(())
+}
+
+/// Closer than this, m, two slots (or a slot and the leader) are one point.
+pub const SLOT_SEPARATION_M: f64 = 1e-6;
+
+/// A slot must not be the leader's position (the origin of the slot frame) nor another
+/// slot's: two vehicles ordered onto one point would collide, and the formation error
+/// could not tell them apart. `earlier` are the slots before it, named under `list`.
+fn check_slot_place<'a>(
+    field: &str,
+    slot: &[f64; 3],
+    earlier: impl Iterator<Item = (usize, &'a [f64; 3])>,
+    list: &str,
+) -> Result<(), SimError> {
+    let apart = |a: &[f64; 3], b: &[f64; 3]| {
+        let d2: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+        d2.sqrt() >= SLOT_SEPARATION_M
+    };
+    if !apart(slot, &[0.0; 3]) {
+        return Err(SimError::invalid(
+            field,
+            "[0, 0, 0] is the leader's own position (slots are offsets from the leader): give the follower an offset",
+        ));
+    }
+    for (i, other) in earlier {
+        if !apart(slot, other) {
+            return Err(SimError::invalid(
+                field,
+                format!("the same point as {list}[{i}]: two vehicles cannot hold one slot"),
+            ));
+        }
     }
     Ok(())
 }
@@ -718,6 +757,12 @@ impl Scenario {
             for (c, x) in f.slot.iter().enumerate() {
                 check_finite(&format!("{field}.slot[{c}]"), *x)?;
             }
+            check_slot_place(
+                &format!("{field}.slot"),
+                &f.slot,
+                self.followers[..i].iter().map(|g| &g.slot).enumerate(),
+                "followers",
+            )?;
             for k in 0..6 {
                 check_finite(&format!("{field}.initial.eta[{k}]"), f.initial.eta[k])?;
                 check_finite(&format!("{field}.initial.v[{k}]"), f.initial.v[k])?;
