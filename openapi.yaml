@@ -12,8 +12,8 @@ info:
     `/readyz` and the dashboard (`/`, `/assets/...`) requires `Authorization: Bearer <token>`;
     without a token, no route does.
 
-    Every response carries an `x-request-id` header: the client's own, if it sent one, or a
-    fresh UUID. Request bodies reject unknown fields, so `additionalProperties: false` holds.
+    Every response carries an `x-request-id` header: the client's own, if it sent one of at
+    most 128 visible ASCII characters, or else a fresh UUID. Request bodies reject unknown fields, so `additionalProperties: false` holds.
   license:
     name: MIT OR Apache-2.0
     identifier: MIT OR Apache-2.0

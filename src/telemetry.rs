@@ -1,5 +1,6 @@
 //! Tracing setup: one subscriber for the process, filtered by `RUST_LOG`, as text or JSON.
 
+use std::io::IsTerminal;
 use std::sync::Once;
 
 use tracing_subscriber::EnvFilter;
@@ -14,10 +15,12 @@ const DEFAULT_FILTER: &str = "info";
 pub fn init(format: LogFormat) {
     let filter =
         EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
+    // Colour only on a terminal: a file or a pipe gets plain text, not escape codes.
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_span_events(FmtSpan::NONE)
-        .with_target(true);
+        .with_target(true)
+        .with_ansi(std::io::stdout().is_terminal());
     // try_init: the CLI and tests may both reach here; the first subscriber wins.
     let _ = match format {
         LogFormat::Text => builder.try_init(),

@@ -17,6 +17,24 @@ use super::error::{ApiError, ErrorCode, envelope_json};
 use super::extract::too_large;
 use super::state::AppState;
 
+/// Longest `x-request-id` kept from a client; a longer one (or one that is not visible
+/// ASCII) is replaced by a fresh id, so logs and responses never carry client text of any
+/// length.
+pub const MAX_REQUEST_ID: usize = 128;
+
+/// Drops a client's `x-request-id` that is too long or not visible ASCII; the request-id
+/// layer after it then makes a fresh one.
+pub async fn bound_request_id(mut req: Request) -> Request {
+    let keep = req.headers().get("x-request-id").is_none_or(|v| {
+        let b = v.as_bytes();
+        b.len() <= MAX_REQUEST_ID && b.iter().all(|c| c.is_ascii_graphic())
+    });
+    if !keep {
+        req.headers_mut().remove("x-request-id");
+    }
+    req
+}
+
 /// Route label for requests that matched no route (keeps metric cardinality bounded).
 pub const UNMATCHED_ROUTE: &str = "unmatched";
 

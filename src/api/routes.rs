@@ -337,6 +337,7 @@ pub fn router(state: AppState) -> Router {
     // sees the matched route.
     app.layer(
         ServiceBuilder::new()
+            .layer(axum::middleware::map_request(middleware::bound_request_id))
             .layer(SetRequestIdLayer::x_request_id(MakeRequestUuid))
             .layer(
                 TraceLayer::new_for_http()

@@ -9,6 +9,7 @@ mod contract;
 mod dashboard;
 mod errors;
 mod foxglove;
+mod hardening;
 mod input;
 mod ops;
 mod recording;

@@ -17,6 +17,7 @@ use uuid::Uuid;
 use super::error::{ApiError, ErrorCode};
 use super::extract::{ApiJson, ApiQuery};
 use super::state::AppState;
+use super::ws::ensure_ready;
 use crate::core::de::{from_value, join_path};
 use crate::core::error::SimError;
 use crate::core::scenario;
@@ -90,12 +91,9 @@ pub async fn create_session(
     State(state): State<AppState>,
     ApiJson(req): ApiJson<CreateSessionRequest>,
 ) -> Result<Response, ApiError> {
-    if state.shutdown_token().is_cancelled() {
-        return Err(ApiError::new(
-            ErrorCode::ShuttingDown,
-            "the server is shutting down",
-        ));
-    }
+    // Readiness goes off when the drain starts, before the shutdown token is cancelled:
+    // from then on no new session may start.
+    ensure_ready(&state)?;
     let prefix = req.source.prefix();
     let mut replay_mode = None;
     let (scenario, injected) = match req.source {

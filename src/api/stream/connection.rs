@@ -27,7 +27,8 @@ use super::protocol::{
 use crate::api::error::ApiError;
 use crate::api::state::AppState;
 use crate::api::ws::{
-    CLOSE_AWAY, CLOSE_POLICY, Counted, Subscription, TimedSink, session_end_close,
+    CLOSE_AWAY, CLOSE_POLICY, Counted, RateLimit, Subscription, TimedSink, drain_until_closed,
+    session_end_close,
 };
 use crate::core::scenario::Event;
 use crate::core::sim::{SimStatus, Snapshot};
@@ -378,38 +379,6 @@ impl Writer {
     }
 }
 
-/// A token bucket: `rate` frames per second on average, `burst` at once.
-#[derive(Debug)]
-struct RateLimit {
-    rate: f64,
-    burst: f64,
-    tokens: f64,
-    at: Instant,
-}
-
-impl RateLimit {
-    fn new(rate: f64, burst: f64) -> Self {
-        RateLimit {
-            rate,
-            burst,
-            tokens: burst,
-            at: Instant::now(),
-        }
-    }
-
-    fn take(&mut self, now: Instant) -> bool {
-        let elapsed = now.saturating_duration_since(self.at).as_secs_f64();
-        self.tokens = (self.tokens + elapsed * self.rate).min(self.burst);
-        self.at = now;
-        if self.tokens >= 1.0 {
-            self.tokens -= 1.0;
-            true
-        } else {
-            false
-        }
-    }
-}
-
 /// Reads client frames until the client leaves, breaks the protocol (then asks the writer
 /// to close with 1008), or the connection is done.
 async fn read_loop(
@@ -459,6 +428,10 @@ async fn read_loop(
         }
     };
     let _ = close.send(abuse);
+    // The writer sends the close frame; reading on until the client answers it keeps the
+    // socket from being dropped with unread input, which the kernel would answer with a
+    // reset that can discard the close frame before the client reads it.
+    drain_until_closed(&mut stream).await;
 }
 
 /// Acts on one parsed frame; returns the immediate answer, if any (commands are answered
@@ -602,16 +575,5 @@ mod tests {
             dispatch(ping, &fleet, &mut sub, &tx),
             Some(Outgoing::Frame(_))
         ));
-    }
-
-    #[test]
-    fn the_rate_limit_allows_the_burst_then_the_rate() {
-        let start = Instant::now();
-        let mut limit = RateLimit::new(10.0, 3.0);
-        limit.at = start;
-        assert!((0..3).all(|_| limit.take(start)));
-        assert!(!limit.take(start));
-        assert!(limit.take(start + Duration::from_millis(100)));
-        assert!(!limit.take(start + Duration::from_millis(100)));
     }
 }

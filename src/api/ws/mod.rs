@@ -4,10 +4,12 @@
 //! stops reading; the closing handshake; the close codes; and the clients gauge. The
 //! protocols above it own only their wire formats and what they send when.
 
+mod rate_limit;
 mod sink;
 mod subscription;
 mod upgrade;
 
+pub use rate_limit::RateLimit;
 pub use sink::{CLOSE_TIMEOUT, MAX_CLOSE_REASON, TimedSink, drain_until_closed, truncate};
 pub use subscription::Subscription;
 pub use upgrade::{PreUpgrade, WsQuery, ensure_ready};
