@@ -757,12 +757,25 @@ impl Scenario {
             for (c, x) in f.slot.iter().enumerate() {
                 check_finite(&format!("{field}.slot[{c}]"), *x)?;
             }
-            check_slot_place(
-                &format!("{field}.slot"),
-                &f.slot,
-                self.followers[..i].iter().map(|g| &g.slot).enumerate(),
-                "followers",
-            )?;
+            // An open-loop follower holds no slot (its command ignores the formation).
+            let holds_slot = |g: &FollowerSpec| {
+                !matches!(
+                    g.controller.as_ref().unwrap_or(&self.controller),
+                    ControllerConfig::OpenLoop { .. }
+                )
+            };
+            if holds_slot(f) {
+                check_slot_place(
+                    &format!("{field}.slot"),
+                    &f.slot,
+                    self.followers[..i]
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, g)| holds_slot(g))
+                        .map(|(j, g)| (j, &g.slot)),
+                    "followers",
+                )?;
+            }
             for k in 0..6 {
                 check_finite(&format!("{field}.initial.eta[{k}]"), f.initial.eta[k])?;
                 check_finite(&format!("{field}.initial.v[{k}]"), f.initial.v[k])?;
