@@ -156,11 +156,6 @@ impl Metrics {
         self.ws_clients.dec();
     }
 
-    /// WebSocket clients connected now.
-    pub fn stream_clients(&self) -> usize {
-        usize::try_from(self.ws_clients.get()).unwrap_or(0)
-    }
-
     /// Counts one frame written to a WebSocket client.
     pub fn stream_frame_sent(&self) {
         self.frames_sent.inc();

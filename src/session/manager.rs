@@ -71,11 +71,6 @@ impl SessionManager {
         }
     }
 
-    /// The limits in force.
-    pub fn limits(&self) -> &SessionLimits {
-        &self.inner.limits
-    }
-
     /// Validates and starts a session (must be called inside a tokio runtime).
     pub fn create(&self, req: CreateSession) -> Result<SessionHandle, SessionError> {
         let limits = &self.inner.limits;
@@ -186,20 +181,6 @@ impl SessionManager {
             *m.entry(h.info().state).or_default() += 1;
         }
         m
-    }
-
-    /// Sum of the realtime factors of the running sessions, and the subscribers connected.
-    pub fn load(&self) -> (f64, usize) {
-        let map = self.inner.sessions.read().expect("registry lock");
-        let rtf = map
-            .values()
-            .filter_map(|(_, h)| {
-                let i = h.info();
-                (i.state == SessionState::Running).then_some(i.realtime_factor.unwrap_or(0.0))
-            })
-            .sum();
-        let subs = map.values().map(|(_, h)| h.subscriber_count()).sum();
-        (rtf, subs)
     }
 
     /// Stops every session (shutdown).

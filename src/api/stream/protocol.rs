@@ -495,11 +495,13 @@ mod tests {
             "{}",
             e.message
         );
+        // An `at` out of range is the session's to refuse (the core's one rule for event
+        // times), so it parses here; tests/api/input.rs holds the socket's answer to it.
         let e = parse(
-            json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": -1}),
+            json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": "soon"}),
         )
         .unwrap_err();
-        assert!(e.message.starts_with("at:"), "{}", e.message);
+        assert!(e.message.contains("at"), "{}", e.message);
         let e = parse(json!({"type": "control", "action": "fly"})).unwrap_err();
         assert!(
             e.message.contains("invalid `control` frame"),
