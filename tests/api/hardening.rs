@@ -18,7 +18,14 @@ use crate::sessions::{create, id_of, paper_scenario};
 #[tokio::test]
 async fn a_flooding_client_always_gets_the_close_frame() {
     let app = spawn_app().await;
-    let id = id_of(&create(&app, &json!({"preset": "paper", "autostart": false})).await);
+    // A running session: state frames go out while the client floods.
+    let id = id_of(
+        &create(
+            &app,
+            &json!({"preset": "paper", "mode": "realtime", "speed": 1}),
+        )
+        .await,
+    );
     for attempt in 0..5 {
         let url = format!("ws://{}/v1/sessions/{id}/stream", app.addr);
         let (mut ws, _) = tokio::time::timeout(WAIT, tokio_tungstenite::connect_async(url))
@@ -28,8 +35,17 @@ async fn a_flooding_client_always_gets_the_close_frame() {
         // The whole burst goes out before anything is read, some of it after the server
         // has closed: unread input at a closed socket makes the kernel reset the connection,
         // and a reset discards the close frame before the client reads it.
-        let frame = json!({"type": "ping", "id": attempt, "pad": "x".repeat(2000)}).to_string();
+        let frame = json!({"type": "ping", "id": attempt}).to_string();
         for _ in 0..60 {
+            if ws.feed(Message::Text(frame.clone().into())).await.is_err() {
+                break;
+            }
+        }
+        let _ = ws.flush().await;
+        // The client goes on writing a little after the server's close, as a flooding
+        // client does.
+        for _ in 0..20 {
+            tokio::time::sleep(Duration::from_millis(5)).await;
             if ws.send(Message::Text(frame.clone().into())).await.is_err() {
                 break;
             }
