@@ -234,13 +234,11 @@ fn fields<T: for<'de> Deserialize<'de>>(
     kind: &str,
     map: Map<String, Value>,
 ) -> Result<T, FrameError> {
-    serde_path_to_error::deserialize(Value::Object(map)).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        let message = if path == "." {
-            format!("invalid `{kind}` frame: {inner}")
-        } else {
-            format!("invalid `{kind}` frame at {path}: {inner}")
+    crate::core::de::from_value(Value::Object(map)).map_err(|message| {
+        // `from_value` puts the path first when it knows one (`event.health: ...`).
+        let message = match crate::core::de::split_path(&message) {
+            Some((path, rest)) => format!("invalid `{kind}` frame at {path}: {rest}"),
+            None => format!("invalid `{kind}` frame: {message}"),
         };
         FrameError::invalid(id, message)
     })
