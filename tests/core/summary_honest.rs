@@ -65,3 +65,47 @@ fn an_unstable_current_recursion_is_refused_naming_mu() {
     );
     assert_eq!(field_of(sim.apply_now(e).unwrap_err()), "event.current.mu");
 }
+
+// ------------------------------------------------------------------ settling
+
+/// Settling as the summary defines it, recomputed from the telemetry: the time after `start`
+/// at which every channel was last back inside `band` (one sample after the last outside).
+fn settling_from_rows(sim: &Simulation, id: u32, start: f64, end: f64, band: f64) -> Option<f64> {
+    let ts = sim.sample_time();
+    let rows: Vec<_> = sim
+        .telemetry()
+        .iter()
+        .filter(|r| r.vehicle == id && r.active && r.t >= start - 1e-9 && r.t < end - 1e-9)
+        .collect();
+    let last_out = rows
+        .iter()
+        .filter(|r| r.z1.iter().any(|z| z.abs() > band))
+        .map(|r| r.t)
+        .fold(None, |_, t| Some(t));
+    match last_out {
+        None => Some(0.0),
+        Some(t) if t + ts >= rows.last().unwrap().t + ts - 1e-9 => None,
+        Some(t) => Some(t + ts - start),
+    }
+}
+
+#[test]
+fn settling_is_measured_against_the_followers_own_band() {
+    let mut s = scenario::paper();
+    s.duration_s = 15.0;
+    let own: serde_json::Value =
+        serde_json::json!({"kind": "ppfntsmc", "performance": {"rho_inf": 1.0}});
+    s.followers[2].controller = Some(serde_json::from_value(own).unwrap());
+    let mut sim = Simulation::new(s, None).unwrap();
+    sim.run_to_end();
+    let summary = sim.summary();
+    let f = summary.followers.iter().find(|f| f.id == 3).unwrap();
+    let expected = settling_from_rows(&sim, 3, 0.0, 15.0, 1.0).expect("settles into 1 m");
+    assert_eq!(f.phases[0].settling_time_s, Some(expected));
+    // The others keep the scenario's 0.1 band.
+    let other = summary.followers.iter().find(|f| f.id == 2).unwrap();
+    assert_eq!(
+        other.phases[0].settling_time_s,
+        settling_from_rows(&sim, 2, 0.0, 15.0, 0.1)
+    );
+}

@@ -56,6 +56,8 @@ struct Follower {
     z1: Option<Vector6>,
     accel_est: Vector6,
     triggered: [bool; 6],
+    /// The ρ∞ band of the follower's own controller, that settling is measured against.
+    band: Vector6,
     stats: Stats,
 }
 
@@ -80,7 +82,6 @@ pub struct Simulation {
     current: Current,
     current_rng: SimRng,
     eso_params: EsoParams,
-    band: Vector6,
     pending: BTreeMap<(u64, u64), (Event, bool)>,
     next_seq: u64,
     log: Vec<LogEntry>,

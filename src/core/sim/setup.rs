@@ -79,6 +79,7 @@ impl Simulation {
                 z1: Some(z1_0[i]),
                 accel_est: Vector6::zeros(),
                 triggered: [false; 6],
+                band: settle_band(cfg),
                 stats: Stats {
                     phases: vec![Phase {
                         start_s: 0.0,
@@ -105,7 +106,6 @@ impl Simulation {
             );
             next_seq += 1;
         }
-        let band = settle_band(&scenario.controller);
         let mut sim = Simulation {
             ts,
             h,
@@ -117,7 +117,6 @@ impl Simulation {
             current: Current::new(&scenario.current),
             current_rng: rng::stream(scenario.seed, rng::CURRENT_STREAM),
             eso_params: scenario.observer.clone(),
-            band,
             pending,
             next_seq,
             log: Vec::new(),

@@ -90,12 +90,12 @@ impl Simulation {
                         }
                     }
                     if let Some(ph) = st.phases.last_mut() {
-                        let outside = (0..6).any(|c| z1[c].abs() > self.band[c]);
+                        let outside = (0..6).any(|c| z1[c].abs() > f.band[c]);
                         if outside {
                             ph.last_outside_s = Some(t);
                         }
                         for c in 0..6 {
-                            if ph.z0[c].abs() > self.band[c] {
+                            if ph.z0[c].abs() > f.band[c] {
                                 let over = -ph.z0[c].signum() * z1[c] / ph.z0[c].abs();
                                 ph.max_overshoot = ph.max_overshoot.max(over);
                             }
