@@ -1925,26 +1925,41 @@ components:
         telemetry:
           type: array
           items: { $ref: "#/components/schemas/TelemetryRow" }
+    UnsettledReason:
+      description: "Why a phase ended with the error outside the ρ∞ band: the follower left the formation (`left_formation`), a reconfiguration restarted it (`reconfigured`), the run ended (`run_ended`), failed (`run_failed`) or goes on (`in_progress`); null when it settled."
+      anyOf:
+        - type: string
+          enum: [left_formation, reconfigured, run_ended, run_failed, in_progress]
+        - type: "null"
     PhaseSummary:
+      description: One formation phase of a follower, from a restart of its performance function to the next, to its leaving the formation, or to the end.
       type: object
       additionalProperties: false
-      required: [start_s, end_s, settling_time_s, overshoot_percent]
+      required: [start_s, end_s, settling_time_s, unsettled_reason, overshoot_percent]
       properties:
         start_s: { $ref: "#/components/schemas/Num" }
         end_s: { $ref: "#/components/schemas/Num" }
-        settling_time_s: { $ref: "#/components/schemas/Num" }
+        settling_time_s:
+          description: Time from the start until every channel stayed inside the ρ∞ band, s; null if the phase ended with a channel outside.
+          $ref: "#/components/schemas/Num"
+        unsettled_reason: { $ref: "#/components/schemas/UnsettledReason" }
         overshoot_percent: { $ref: "#/components/schemas/Num" }
     FollowerSummary:
       type: object
       additionalProperties: false
-      required: [id, active_until_s, bound_violations, max_abs_error_last_10s, settling_time_s, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
+      required: [id, active_until_s, bound_violations, max_abs_error_last_10s, settling_time_s, unsettled_reason, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
       properties:
         id: { type: integer, minimum: 0 }
-        active_until_s: { $ref: "#/components/schemas/Num" }
+        active_until_s:
+          description: First time the follower left the formation (comm loss, or no slot after a formation change), s; null if it never left.
+          $ref: "#/components/schemas/Num"
         bound_violations: { type: integer, minimum: 0 }
         max_abs_error_last_10s:
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
-        settling_time_s: { $ref: "#/components/schemas/Num" }
+        settling_time_s:
+          description: The final phase's settling time, s (null if it ended unsettled).
+          $ref: "#/components/schemas/Num"
+        unsettled_reason: { $ref: "#/components/schemas/UnsettledReason" }
         phases:
           type: array
           items: { $ref: "#/components/schemas/PhaseSummary" }

@@ -81,7 +81,7 @@ fn settling_from_rows(sim: &Simulation, id: u32, start: f64, end: f64, band: f64
         .iter()
         .filter(|r| r.z1.iter().any(|z| z.abs() > band))
         .map(|r| r.t)
-        .fold(None, |_, t| Some(t));
+        .next_back();
     match last_out {
         None => Some(0.0),
         Some(t) if t + ts >= rows.last().unwrap().t + ts - 1e-9 => None,
@@ -108,4 +108,139 @@ fn settling_is_measured_against_the_followers_own_band() {
         other.phases[0].settling_time_s,
         settling_from_rows(&sim, 2, 0.0, 15.0, 0.1)
     );
+}
+
+// ------------------------------------------------------------------ leaving the formation
+
+fn run(s: scenario::Scenario) -> (Simulation, auvswarm::core::sim::Summary) {
+    let mut sim = Simulation::new(s, None).unwrap();
+    sim.run_to_end();
+    let summary = sim.summary();
+    (sim, summary)
+}
+
+fn summary_json(s: &auvswarm::core::sim::Summary) -> serde_json::Value {
+    serde_json::to_value(s).unwrap()
+}
+
+#[test]
+fn a_follower_lost_before_it_settles_is_reported_unsettled() {
+    // Issue 10: AUV-1's comm loss at 2 s reported settling_time_s = 2.0 with a 3.99 m error.
+    let mut s = scenario::paper();
+    s.duration_s = 6.0;
+    s.events = vec![ScheduledEvent {
+        at: 2.0,
+        event: Event::CommLoss { vehicle: 1 },
+    }];
+    let (sim, summary) = run(s);
+    let z_at_loss = sim
+        .telemetry()
+        .iter()
+        .rfind(|r| r.vehicle == 1 && r.active)
+        .unwrap()
+        .z1[2];
+    assert!(
+        z_at_loss.abs() > 1.0,
+        "still far off when lost: {z_at_loss}"
+    );
+    let v = summary_json(&summary);
+    let f = &v["followers"][0];
+    assert_eq!(f["id"], 1);
+    assert_eq!(f["active_until_s"], 2.0);
+    assert_eq!(f["phases"].as_array().unwrap().len(), 1);
+    let ph = &f["phases"][0];
+    assert_eq!(ph["end_s"], 2.0);
+    assert_eq!(ph["settling_time_s"], serde_json::Value::Null, "{ph}");
+    assert_eq!(ph["unsettled_reason"], "left_formation", "{ph}");
+    assert_eq!(f["settling_time_s"], serde_json::Value::Null);
+    assert_eq!(f["unsettled_reason"], "left_formation");
+}
+
+#[test]
+fn a_follower_dropped_by_a_rectangular_assignment_leaves_at_the_change() {
+    let mut s = scenario::paper();
+    s.duration_s = 8.0;
+    s.events = vec![ScheduledEvent {
+        at: 5.0,
+        event: Event::FormationChange {
+            slots: vec![[-3.0, 4.0, 0.0], [-3.0, 8.0, 0.0]],
+        },
+    }];
+    let (_, summary) = run(s);
+    let change = summary.reconfigurations.last().unwrap();
+    assert_eq!(change.unassigned, vec![1, 4, 5]);
+    let v = summary_json(&summary);
+    for f in v["followers"].as_array().unwrap() {
+        let id = f["id"].as_u64().unwrap() as u32;
+        let last = f["phases"].as_array().unwrap().last().unwrap();
+        if change.unassigned.contains(&id) {
+            assert_eq!(f["active_until_s"], 5.0, "dropped follower {id}: {f}");
+            assert_eq!(last["end_s"], 5.0, "follower {id}: {last}");
+            if last["settling_time_s"].is_null() {
+                assert_eq!(last["unsettled_reason"], "left_formation", "{last}");
+            } else {
+                assert!(last["settling_time_s"].as_f64().unwrap() <= 5.0, "{last}");
+            }
+        } else {
+            assert!(f["active_until_s"].is_null(), "follower {id} stayed: {f}");
+        }
+    }
+}
+
+#[test]
+fn a_restored_follower_keeps_the_end_of_the_phase_it_left() {
+    let mut s = scenario::paper();
+    s.duration_s = 6.0;
+    s.events = vec![
+        ScheduledEvent {
+            at: 2.0,
+            event: Event::CommLoss { vehicle: 1 },
+        },
+        ScheduledEvent {
+            at: 4.0,
+            event: Event::CommRestore { vehicle: 1 },
+        },
+    ];
+    let (_, summary) = run(s);
+    let v = summary_json(&summary);
+    let phases = v["followers"][0]["phases"].as_array().unwrap().clone();
+    assert_eq!(phases.len(), 2, "{phases:?}");
+    assert_eq!(phases[0]["end_s"], 2.0);
+    assert_eq!(phases[0]["unsettled_reason"], "left_formation");
+    assert_eq!(phases[1]["start_s"], 4.0);
+    assert_eq!(phases[1]["end_s"], 6.0);
+}
+
+#[test]
+fn a_phase_cut_short_by_a_reconfiguration_says_so() {
+    // A recompute at 1 s moves nobody; a comm loss of AUV-1 at 1 s moves its children while
+    // they are still metres off.
+    let mut s = scenario::paper();
+    s.duration_s = 3.0;
+    s.events = vec![ScheduledEvent {
+        at: 1.0,
+        event: Event::CommLoss { vehicle: 1 },
+    }];
+    let (_, summary) = run(s);
+    let v = summary_json(&summary);
+    let f2 = &v["followers"][1];
+    let ph = &f2["phases"][0];
+    assert_eq!(ph["end_s"], 1.0, "{f2}");
+    assert!(ph["settling_time_s"].is_null(), "{ph}");
+    assert_eq!(ph["unsettled_reason"], "reconfigured", "{ph}");
+    let last = f2["phases"].as_array().unwrap().last().unwrap();
+    assert!(last["settling_time_s"].is_null(), "{last}");
+    assert_eq!(last["unsettled_reason"], "run_ended", "{last}");
+}
+
+#[test]
+fn the_paper_run_settles_every_phase() {
+    let (_, summary) = run(scenario::paper());
+    let v = summary_json(&summary);
+    for f in v["followers"].as_array().unwrap() {
+        for ph in f["phases"].as_array().unwrap() {
+            assert!(ph["settling_time_s"].is_number(), "{f}");
+            assert!(ph["unsettled_reason"].is_null(), "{f}");
+        }
+    }
 }

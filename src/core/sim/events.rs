@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use super::statistics::Phase;
-use super::{LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation, arr6};
+use super::statistics::{Phase, PhaseEnd};
+use super::{LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation};
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, SlotAssignment, Tree, formation_error};
 use crate::core::math::Vector6;
@@ -84,9 +84,10 @@ impl Simulation {
                 if !self.followers[i].comm {
                     return Ok(());
                 }
+                if self.followers[i].active() {
+                    self.followers[i].stats.left_formation(t);
+                }
                 self.followers[i].comm = false;
-                let st = &mut self.followers[i].stats;
-                st.active_until_s.get_or_insert(t);
                 self.rebuild(ReconfigurationCause::CommLoss, Some(vehicle), None, t, k)?;
             }
             Event::CommRestore { vehicle } => {
@@ -120,7 +121,11 @@ impl Simulation {
                 let assignment = self.plan_assignment(&slots)?;
                 for f in &mut self.followers {
                     if f.comm {
+                        let was_active = f.active();
                         f.slot = assignment.slot_of.get(&f.id).map(|s| slots[*s]);
+                        if was_active && !f.active() {
+                            f.stats.left_formation(t);
+                        }
                     }
                 }
                 self.rebuild(
@@ -256,16 +261,8 @@ impl Simulation {
             let f = &mut self.followers[i];
             f.controller.restart(t, &z1);
             f.z1 = Some(z1);
-            if let Some(ph) = f.stats.phases.last_mut() {
-                ph.end_s = t;
-            }
-            f.stats.phases.push(Phase {
-                start_s: t,
-                end_s: self.scenario.duration_s,
-                z0: arr6(&z1),
-                last_outside_s: None,
-                max_overshoot: 0.0,
-            });
+            f.stats.end_phase(t, PhaseEnd::Reconfigured);
+            f.stats.phases.push(Phase::new(t, &z1));
         }
         let (assign, assign_cost, unassigned) = match assignment {
             Some(a) => (Some(a.slot_of), Some(a.cost), a.unassigned),

@@ -233,7 +233,8 @@ pub struct VehicleSnapshot {
 pub struct FollowerSummary {
     /// Follower id.
     pub id: u32,
-    /// First comm-loss time, s (null if never lost).
+    /// First time the follower left the formation (comm loss, or left without a slot by a
+    /// formation change), s; null if it never left.
     pub active_until_s: Option<f64>,
     /// Samples at which an active follower's error left its bound.
     pub bound_violations: u64,
@@ -241,6 +242,8 @@ pub struct FollowerSummary {
     pub max_abs_error_last_10s: Option<[f64; 6]>,
     /// Time after the start of the final formation phase at which every channel was last back inside the ρ∞ band, s.
     pub settling_time_s: Option<f64>,
+    /// Why the final phase never settled (null when it did).
+    pub unsettled_reason: Option<UnsettledReason>,
     /// Every formation phase this follower took part in.
     pub phases: Vec<PhaseSummary>,
     /// Max |sat(τ)| per channel.
@@ -277,10 +280,29 @@ pub struct PhaseSummary {
     pub start_s: f64,
     /// End, s.
     pub end_s: f64,
-    /// Time from the start until every channel stayed inside the ρ∞ band, s (null if it never settled).
+    /// Time from the start until every channel stayed inside the ρ∞ band, s (null if the phase
+    /// ended with some channel outside).
     pub settling_time_s: Option<f64>,
+    /// Why the phase never settled (null when it did).
+    pub unsettled_reason: Option<UnsettledReason>,
     /// Largest overshoot past zero relative to the channel's error at the start, % (channels that started outside the band).
     pub overshoot_percent: f64,
+}
+
+/// Why a formation phase ended with the error outside the ρ∞ band.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnsettledReason {
+    /// The follower left the formation first (comm loss, or no slot after a formation change).
+    LeftFormation,
+    /// A reconfiguration restarted its performance function first.
+    Reconfigured,
+    /// The run ended first.
+    RunEnded,
+    /// The run stopped on a numerical failure first.
+    RunFailed,
+    /// The run goes on (a summary taken mid-run).
+    InProgress,
 }
 
 /// The run summary (issue 4's `summary.json`).

@@ -5,8 +5,7 @@ use std::collections::{BTreeMap, VecDeque};
 
 use super::statistics::{Phase, Stats};
 use super::{
-    Follower, LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation, arr6,
-    step_for_time,
+    Follower, LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation, step_for_time,
 };
 use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
@@ -81,13 +80,7 @@ impl Simulation {
                 triggered: [false; 6],
                 band: settle_band(cfg),
                 stats: Stats {
-                    phases: vec![Phase {
-                        start_s: 0.0,
-                        end_s: scenario.duration_s,
-                        z0: arr6(&z1_0[i]),
-                        last_outside_s: None,
-                        max_overshoot: 0.0,
-                    }],
+                    phases: vec![Phase::new(0.0, &z1_0[i])],
                     ..Stats::default()
                 },
             });

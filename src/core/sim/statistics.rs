@@ -3,8 +3,8 @@
 //! saturation, triggers, observer errors), and [`Simulation::summary`].
 
 use super::{
-    FollowerSummary, ObserverRms, PhaseSummary, Simulation, Summary, TelemetryRow, arr6,
-    follower_error,
+    Follower, FollowerSummary, ObserverRms, PhaseSummary, SimStatus, Simulation, Summary,
+    TelemetryRow, UnsettledReason, arr6, follower_error,
 };
 use crate::core::control::ControlDiagnostics;
 use crate::core::error::SimError;
@@ -32,14 +32,58 @@ pub(super) struct Stats {
     pub(super) phases: Vec<Phase>,
 }
 
-/// One formation phase of one follower, while it runs.
+/// One formation phase of one follower: from a (re)start of its performance function until the
+/// next one or until it leaves the formation.
 #[derive(Debug, Clone)]
 pub(super) struct Phase {
     pub(super) start_s: f64,
-    pub(super) end_s: f64,
+    /// When and how it ended; None while it runs.
+    pub(super) end: Option<(f64, PhaseEnd)>,
     pub(super) z0: [f64; 6],
+    /// Active samples recorded in the phase.
+    pub(super) samples: u64,
     pub(super) last_outside_s: Option<f64>,
     pub(super) max_overshoot: f64,
+}
+
+/// How a phase ended before the run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum PhaseEnd {
+    /// The follower left the formation (comm loss, or no slot after a formation change).
+    LeftFormation,
+    /// A reconfiguration restarted the follower's performance function.
+    Reconfigured,
+}
+
+impl Phase {
+    /// A phase starting at `t` from the error `z0`.
+    pub(super) fn new(t: f64, z0: &Vector6) -> Self {
+        Phase {
+            start_s: t,
+            end: None,
+            z0: arr6(z0),
+            samples: 0,
+            last_outside_s: None,
+            max_overshoot: 0.0,
+        }
+    }
+}
+
+impl Stats {
+    /// Ends the running phase, if one runs, at `t`.
+    pub(super) fn end_phase(&mut self, t: f64, how: PhaseEnd) {
+        if let Some(ph) = self.phases.last_mut()
+            && ph.end.is_none()
+        {
+            ph.end = Some((t, how));
+        }
+    }
+
+    /// The follower left the formation at `t`.
+    pub(super) fn left_formation(&mut self, t: f64) {
+        self.active_until_s.get_or_insert(t);
+        self.end_phase(t, PhaseEnd::LeftFormation);
+    }
 }
 
 impl Simulation {
@@ -90,6 +134,7 @@ impl Simulation {
                         }
                     }
                     if let Some(ph) = st.phases.last_mut() {
+                        ph.samples += 1;
                         let outside = (0..6).any(|c| z1[c].abs() > f.band[c]);
                         if outside {
                             ph.last_outside_s = Some(t);
@@ -156,6 +201,40 @@ impl Simulation {
         Ok(())
     }
 
+    /// Settling of one phase: the time after its start at which every channel was back inside
+    /// the band for good, or why it never was.
+    fn phase_summary(&self, f: &Follower, ph: &Phase) -> PhaseSummary {
+        let end_s = ph.end.map_or(self.time(), |(t, _)| t);
+        let outside_at_end = match ph.last_outside_s {
+            // Outside at the last sample of the phase.
+            Some(last) => last + self.ts >= end_s - 1e-9,
+            // No sample at all: only the starting error is known.
+            None => ph.samples == 0 && (0..6).any(|c| ph.z0[c].abs() > f.band[c]),
+        };
+        let (settling_time_s, unsettled_reason) = if outside_at_end {
+            let reason = match (ph.end, &self.status) {
+                (Some((_, PhaseEnd::LeftFormation)), _) => UnsettledReason::LeftFormation,
+                (Some((_, PhaseEnd::Reconfigured)), _) => UnsettledReason::Reconfigured,
+                (None, SimStatus::Finished) => UnsettledReason::RunEnded,
+                (None, SimStatus::Failed { .. }) => UnsettledReason::RunFailed,
+                (None, SimStatus::Running) => UnsettledReason::InProgress,
+            };
+            (None, Some(reason))
+        } else {
+            let settled = ph
+                .last_outside_s
+                .map_or(0.0, |last| last + self.ts - ph.start_s);
+            (Some(settled), None)
+        };
+        PhaseSummary {
+            start_s: ph.start_s,
+            end_s,
+            settling_time_s,
+            unsettled_reason,
+            overshoot_percent: 100.0 * ph.max_overshoot,
+        }
+    }
+
     /// The run summary so far (complete once the run is done).
     pub fn summary(&self) -> Summary {
         let followers = self
@@ -165,24 +244,10 @@ impl Simulation {
                 let st = &f.stats;
                 let n = st.active_samples.max(1) as f64;
                 let on = st.obs_n.max(1) as f64;
-                let end = self.time();
                 let phases: Vec<PhaseSummary> = st
                     .phases
                     .iter()
-                    .map(|ph| {
-                        let end_s = ph.end_s.min(end);
-                        PhaseSummary {
-                            start_s: ph.start_s,
-                            end_s,
-                            settling_time_s: match ph.last_outside_s {
-                                None => Some(0.0),
-                                // Still outside at the last sample of the phase: not settled.
-                                Some(last) if last + self.ts >= end_s - 1e-9 => None,
-                                Some(last) => Some(last + self.ts - ph.start_s),
-                            },
-                            overshoot_percent: 100.0 * ph.max_overshoot,
-                        }
-                    })
+                    .map(|ph| self.phase_summary(f, ph))
                     .collect();
                 FollowerSummary {
                     id: f.id,
@@ -190,6 +255,7 @@ impl Simulation {
                     bound_violations: st.bound_violations,
                     max_abs_error_last_10s: st.final_max,
                     settling_time_s: phases.last().and_then(|p| p.settling_time_s),
+                    unsettled_reason: phases.last().and_then(|p| p.unsettled_reason),
                     phases,
                     max_abs_tau: st.max_abs_tau,
                     saturated_fraction: st.saturated.map(|c| c as f64 / n),
