@@ -1846,7 +1846,7 @@ components:
     VehicleSnapshot:
       type: object
       additionalProperties: false
-      required: [id, eta, v, tau, error, lower, upper, parent, comm, slot, triggered, faulted]
+      required: [id, eta, v, tau, error, lower, upper, bound_violation, parent, comm, slot, triggered, faulted]
       properties:
         id: { type: integer, minimum: 0 }
         eta: { description: "Pose η: x, y, z (m, NED), φ, θ, ψ (rad).", $ref: "#/components/schemas/Vec6" }
@@ -1856,9 +1856,13 @@ components:
           description: Formation error z₁; null while out of formation.
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
         lower:
+          description: Lower performance bound the error was checked against at the last sample (on a violation, the one crossed); null while out of formation.
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
         upper:
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        bound_violation:
+          description: The error was outside `(lower, upper)` at the last sample.
+          type: boolean
         parent:
           description: Parent id (0 = leader); null when out of the tree.
           type: [integer, "null"]
@@ -1896,7 +1900,7 @@ components:
     TelemetryRow:
       type: object
       additionalProperties: false
-      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
+      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
       properties:
         t: { type: number }
         vehicle: { type: integer, minimum: 0 }
@@ -1906,9 +1910,14 @@ components:
         dl_true: { $ref: "#/components/schemas/Vec6" }
         dl_hat: { $ref: "#/components/schemas/Vec6" }
         z1: { $ref: "#/components/schemas/Vec6" }
-        rho: { $ref: "#/components/schemas/Vec6" }
-        lower: { $ref: "#/components/schemas/Vec6" }
-        upper: { $ref: "#/components/schemas/Vec6" }
+        rho:
+          description: "Performance function ρ that z₁ was checked against at this sample: on a violating row the bound that was crossed (a restarted bound shows from the next row)."
+          $ref: "#/components/schemas/Vec6"
+        lower: { description: "Lower bound −c_l ρ of the same check.", $ref: "#/components/schemas/Vec6" }
+        upper: { description: "Upper bound c_u ρ of the same check.", $ref: "#/components/schemas/Vec6" }
+        bound_violation:
+          description: z₁ was outside `(lower, upper)` at this sample.
+          type: boolean
         s: { $ref: "#/components/schemas/Vec6" }
         u: { $ref: "#/components/schemas/Vec6" }
         tau_cmd: { $ref: "#/components/schemas/Vec6" }

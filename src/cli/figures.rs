@@ -24,6 +24,7 @@ pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
             z1: Vec::new(),
             lower: Vec::new(),
             upper: Vec::new(),
+            violation: Vec::new(),
             tau: Vec::new(),
             triggered: Vec::new(),
             active: Vec::new(),
@@ -41,6 +42,7 @@ pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
         s.z1.push(r.z1);
         s.lower.push(r.lower);
         s.upper.push(r.upper);
+        s.violation.push(r.bound_violation);
         s.tau.push(r.tau_act);
         s.triggered.push(r.triggered);
         s.active.push(r.active);

@@ -40,10 +40,13 @@ pub struct FollowerSeries {
     pub dl_hat: Vec<[f64; 6]>,
     /// Formation error z₁ (m, rad), NaN while out of formation.
     pub z1: Vec<[f64; 6]>,
-    /// Lower performance bound (m, rad), NaN when not applicable.
+    /// Lower performance bound (m, rad), NaN when not applicable; on a violating sample the
+    /// bound that was crossed.
     pub lower: Vec<[f64; 6]>,
     /// Upper performance bound (m, rad), NaN when not applicable.
     pub upper: Vec<[f64; 6]>,
+    /// The error was outside its bound at this sample.
+    pub violation: Vec<bool>,
     /// Applied actuator output τ (N for channels 1-3, N·m for 4-6).
     pub tau: Vec<[f64; 6]>,
     /// Bit k set: channel k's event trigger fired at this sample.
@@ -344,11 +347,50 @@ fn six_panels(
 }
 
 fn error_with_bounds(f: &FollowerSeries, k: usize) -> Vec<Line> {
-    vec![
+    let mut lines = vec![
         channel_line(f, &f.upper, k, "bounds", TRUE_BLUE, Style::Solid(1)),
         channel_line(f, &f.lower, k, "", TRUE_BLUE, Style::Solid(1)),
         channel_line(f, &f.z1, k, "error z1", ERR_GREEN, Style::Solid(2)),
+    ];
+    let crossed = crossings(f, k);
+    if !crossed.is_empty() {
+        // Zero-height ticks are markers: one dot per crossing, on top of the error line.
+        lines.push(Line::new(
+            Some("bound crossed".into()),
+            EST_RED,
+            Style::Ticks(0.0),
+            vec![crossed],
+        ));
+    }
+    lines
+}
+
+/// Where channel `k`'s error was outside the bound it was checked against, as (t, z1): at most
+/// one per time bucket, so a long excursion does not cost an SVG element per sample.
+fn crossings(f: &FollowerSeries, k: usize) -> Seg {
+    let n = [
+        f.t.len(),
+        f.z1.len(),
+        f.lower.len(),
+        f.upper.len(),
+        f.violation.len(),
     ]
+    .into_iter()
+    .min()
+    .unwrap_or(0);
+    let span = finite_range(f.t.iter().copied()).map_or(1.0, |(a, b)| (b - a).max(1e-9));
+    let bucket = span / EVENT_BUCKETS;
+    let mut last = f64::NEG_INFINITY;
+    let mut pts = Vec::new();
+    for i in 0..n {
+        let (t, z) = (f.t[i], f.z1[i][k]);
+        let outside = !(z > f.lower[i][k] && z < f.upper[i][k]);
+        if f.violation[i] && outside && t.is_finite() && z.is_finite() && t - last >= bucket {
+            pts.push((t, z));
+            last = t;
+        }
+    }
+    pts
 }
 
 fn control_panels(focus: Option<&FollowerSeries>, missing: &str, tau_max: [f64; 6]) -> Vec<Panel> {

@@ -181,7 +181,7 @@ pub fn telemetry_header() -> String {
     for k in 1..=6 {
         let _ = write!(h, ",trig_{k}");
     }
-    h.push_str(",parent,active,vc_n,vc_e,vc_d");
+    h.push_str(",parent,active,vc_n,vc_e,vc_d,bound_violation");
     h
 }
 
@@ -225,6 +225,7 @@ pub fn write_telemetry_csv<'a>(
         for x in r.vc {
             num(&mut line, x);
         }
+        let _ = write!(line, ",{}", r.bound_violation as u8);
         writeln!(w, "{line}")?;
     }
     Ok(())

@@ -58,6 +58,7 @@ fn open_loop_scenario_writes_the_telemetry_columns_of_issue_3() {
         "vc_n",
         "vc_e",
         "vc_d",
+        "bound_violation",
     ] {
         assert!(header.contains(&col), "missing column {col}");
     }

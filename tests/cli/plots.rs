@@ -13,6 +13,8 @@ const TITLE: &str = "synthetic — ppfntsmc, seed 1";
 /// stroke colour of the formation error in Fig. 13 and of the true values in Fig. 11.
 const ERR_GREEN: &str = "#2CA02C";
 const TRUE_BLUE: &str = "#1F77B4";
+/// fill colour of the markers where the error crossed its bound in Fig. 13.
+const EST_RED: &str = "#D62728";
 
 /// Sinusoids for every channel of follower `id`, `n` samples over 100 s; when
 /// `gap`, the follower leaves the formation from 40 % to 55 % of the run (z1 NaN).
@@ -67,6 +69,7 @@ fn follower(id: u32, n: usize, gap: bool) -> FollowerSeries {
             })
             .collect(),
         active: t.iter().map(|&t| !out(t)).collect(),
+        violation: vec![false; n],
         t,
     }
 }
@@ -431,4 +434,33 @@ fn render_for_viewing() {
         &events,
     )
     .unwrap();
+}
+
+/// The red markers (circles) of an SVG.
+fn red_circles(svg: &str) -> usize {
+    svg.lines()
+        .filter(|l| l.starts_with("<circle") && l.contains(&format!("fill=\"{EST_RED}\"")))
+        .count()
+}
+
+#[test]
+fn fig13_marks_where_the_error_crossed_its_bound() {
+    let leader = leader(2000);
+    let events = events();
+    let mut followers = vec![follower(2, 2000, false)];
+    let dir = tempfile::tempdir().unwrap();
+    write_figures(dir.path(), &input(&leader, &followers, &events)).unwrap();
+    let clean = std::fs::read_to_string(dir.path().join("fig13_error_bounds.svg")).unwrap();
+    assert_eq!(red_circles(&clean), 0);
+    assert!(!clean.contains("bound crossed"));
+
+    // One sample past the upper bound on x, flagged as the engine flags it.
+    let f = &mut followers[0];
+    f.z1[500][0] = 1.5 * f.upper[500][0];
+    f.violation[500] = true;
+    write_figures(dir.path(), &input(&leader, &followers, &events)).unwrap();
+    let svg = std::fs::read_to_string(dir.path().join("fig13_error_bounds.svg")).unwrap();
+    assert!(svg.contains("bound crossed"), "legend names the marker");
+    // On channel x only: the other five panels show no crossing.
+    assert_eq!(red_circles(&svg), 1);
 }

@@ -6,7 +6,7 @@
 
 use auvswarm::core::error::SimError;
 use auvswarm::core::scenario::{self, Event, ScheduledEvent};
-use auvswarm::core::sim::Simulation;
+use auvswarm::core::sim::{Simulation, Summary, TelemetryRow};
 
 fn field_of(e: SimError) -> String {
     match e {
@@ -112,14 +112,14 @@ fn settling_is_measured_against_the_followers_own_band() {
 
 // ------------------------------------------------------------------ leaving the formation
 
-fn run(s: scenario::Scenario) -> (Simulation, auvswarm::core::sim::Summary) {
+fn run(s: scenario::Scenario) -> (Simulation, Summary) {
     let mut sim = Simulation::new(s, None).unwrap();
     sim.run_to_end();
     let summary = sim.summary();
     (sim, summary)
 }
 
-fn summary_json(s: &auvswarm::core::sim::Summary) -> serde_json::Value {
+fn summary_json(s: &Summary) -> serde_json::Value {
     serde_json::to_value(s).unwrap()
 }
 
@@ -243,4 +243,107 @@ fn the_paper_run_settles_every_phase() {
             assert!(ph["unsettled_reason"].is_null(), "{f}");
         }
     }
+}
+
+// ------------------------------------------------------------------ bound violations
+
+/// What tests share of a finished run (a `Simulation` is not `Sync`).
+struct Finished {
+    telemetry: Vec<TelemetryRow>,
+}
+
+fn finished(s: scenario::Scenario) -> Finished {
+    let (sim, _) = run(s);
+    Finished {
+        telemetry: sim.telemetry().iter().cloned().collect(),
+    }
+}
+
+/// The paper's printed gains and ρ0 (MODEL §9: they break the bounds), over the first 20 s.
+fn literal_run() -> &'static Finished {
+    static RUN: std::sync::OnceLock<Finished> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let mut s = scenario::paper_literal();
+        s.duration_s = 20.0;
+        finished(s)
+    })
+}
+
+/// The paper scenario under FTITSMC, whose bound is reported but never restarted.
+fn ftitsmc_run() -> &'static Finished {
+    static RUN: std::sync::OnceLock<Finished> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let mut s = scenario::paper();
+        s.duration_s = 20.0;
+        s.controller = serde_json::from_str(r#"{"kind": "ftitsmc"}"#).unwrap();
+        finished(s)
+    })
+}
+
+fn strictly_inside(r: &TelemetryRow) -> bool {
+    (0..6).all(|k| r.z1[k] > r.lower[k] && r.z1[k] < r.upper[k])
+}
+
+fn flagged(r: &TelemetryRow) -> bool {
+    serde_json::to_value(r).unwrap()["bound_violation"]
+        .as_bool()
+        .expect("telemetry rows carry bound_violation")
+}
+
+#[test]
+fn a_violating_row_shows_the_bound_that_was_crossed() {
+    for (name, run) in [("literal", literal_run()), ("ftitsmc", ftitsmc_run())] {
+        let mut violations = 0;
+        let mut worst: f64 = 0.0;
+        for r in run.telemetry.iter().filter(|r| r.active) {
+            let v = flagged(r);
+            assert_eq!(
+                v,
+                !strictly_inside(r),
+                "{name}: follower {} at t = {}: flag {v}, z1 {:?} in ({:?}, {:?})",
+                r.vehicle,
+                r.t,
+                r.z1,
+                r.lower,
+                r.upper
+            );
+            if v {
+                violations += 1;
+                for k in 0..6 {
+                    worst = worst.max(r.z1[k].abs() / r.rho[k]);
+                }
+            }
+        }
+        assert!(violations > 0, "{name}: the scenario violates its bounds");
+        assert!(
+            worst >= 1.0,
+            "{name}: max |z1|/rho on violating rows {worst}"
+        );
+    }
+}
+
+#[test]
+fn the_snapshot_flags_a_violation_too() {
+    let mut s = scenario::paper_literal();
+    s.duration_s = 20.0;
+    let mut sim = Simulation::new(s, None).unwrap();
+    let mut seen = false;
+    while sim.step().running {
+        let snap = serde_json::to_value(sim.snapshot()).unwrap();
+        for v in snap["vehicles"].as_array().unwrap() {
+            let flag = v["bound_violation"]
+                .as_bool()
+                .expect("snapshots carry bound_violation");
+            if flag {
+                seen = true;
+                let (z, lo, hi) = (&v["error"], &v["lower"], &v["upper"]);
+                let outside = (0..6).any(|k| {
+                    let z = z[k].as_f64().unwrap();
+                    !(z > lo[k].as_f64().unwrap() && z < hi[k].as_f64().unwrap())
+                });
+                assert!(outside, "{v}");
+            }
+        }
+    }
+    assert!(seen, "paper-literal violates a bound in its first 20 s");
 }

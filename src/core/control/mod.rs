@@ -68,16 +68,20 @@ pub struct ControlOutput {
 pub struct ControlDiagnostics {
     /// Sliding variable `s` (eq. 34, or FTITSMC's surface).
     pub s: Vector6,
-    /// Performance function `rho` per channel.
+    /// Performance function `rho` per channel that `z1` was checked against at this sample (on a
+    /// violation, the one crossed; a restarted bound applies from the next sample).
     pub rho: Vector6,
-    /// Lower bound `-cl rho`.
+    /// Lower bound `-cl rho` of that check.
     pub lower: Vector6,
-    /// Upper bound `cu rho`.
+    /// Upper bound `cu rho` of that check.
     pub upper: Vector6,
     /// Auxiliary saturation state `vs` (eq. 36).
     pub aux_state: Vector6,
-    /// z1 left its bound at this sample (the PPFNTSMC then restarted its performance function, MODEL §4).
+    /// `z1` was not strictly inside `(lower, upper)` at this sample.
     pub bound_violation: bool,
+    /// The controller restarted its performance function from `z1` at this sample, so the error
+    /// is inside the bound it uses from now on (the PPFNTSMC on a violation, MODEL §4).
+    pub bound_restarted: bool,
 }
 
 impl ControlDiagnostics {
@@ -90,6 +94,7 @@ impl ControlDiagnostics {
             upper: Vector6::zeros(),
             aux_state: Vector6::zeros(),
             bound_violation: false,
+            bound_restarted: false,
         }
     }
 }

@@ -266,11 +266,13 @@ impl Controller for Ppfntsmc {
         check_signals("ppfntsmc", sg)?;
         let t = sg.t;
         let mut pv = self.perf.eval(t);
-        let mut violation = false;
-        if self.perf.violated(&pv.rho, &sg.z1) {
+        // The bound the error is checked against; on a violation it is the one crossed.
+        let checked_rho = pv.rho;
+        let (lower, upper) = self.perf.bounds(&pv.rho);
+        let violation = self.perf.violated(&pv.rho, &sg.z1);
+        if violation {
             // MODEL §4 [choice]: report it and restart from the current error, so the
             // logarithm never sees |y| >= 1.
-            violation = true;
             self.perf.restart(t, &sg.z1);
             pv = self.perf.eval(t);
         }
@@ -367,18 +369,18 @@ impl Controller for Ppfntsmc {
             a_id,
         });
 
-        let (lower, upper) = self.perf.bounds(&pv.rho);
         Ok(ControlOutput {
             tau_cmd,
             u,
             triggered,
             diag: ControlDiagnostics {
                 s,
-                rho: pv.rho,
+                rho: checked_rho,
                 lower,
                 upper,
                 aux_state: vs,
                 bound_violation: violation,
+                bound_restarted: violation,
             },
         })
     }

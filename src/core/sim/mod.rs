@@ -231,6 +231,7 @@ impl Simulation {
                     error: f.z1.map(|z| arr6(&z)),
                     lower: f.diag.as_ref().map(|d| arr6(&d.lower)),
                     upper: f.diag.as_ref().map(|d| arr6(&d.upper)),
+                    bound_violation: f.diag.as_ref().is_some_and(|d| d.bound_violation),
                     parent: if f.active() {
                         self.tree.parent_of(f.id)
                     } else {

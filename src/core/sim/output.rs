@@ -81,10 +81,13 @@ pub struct TelemetryRow {
     pub z1: [f64; 6],
     /// Performance function ρ.
     pub rho: [f64; 6],
-    /// Lower bound −c_l ρ.
+    /// Lower bound −c_l ρ: the bound z₁ was checked against at this sample (on a violating row,
+    /// the one crossed; a restarted bound shows from the next row).
     pub lower: [f64; 6],
-    /// Upper bound c_u ρ.
+    /// Upper bound c_u ρ of the same check.
     pub upper: [f64; 6],
+    /// z₁ was outside `(lower, upper)` at this sample (active followers only).
+    pub bound_violation: bool,
     /// Sliding variable s.
     pub s: [f64; 6],
     /// Continuous control demand u, body frame.
@@ -216,6 +219,8 @@ pub struct VehicleSnapshot {
     pub lower: Option<[f64; 6]>,
     /// Upper performance bound.
     pub upper: Option<[f64; 6]>,
+    /// The error was outside the bound at the last sample (`lower`/`upper` are the bound crossed).
+    pub bound_violation: bool,
     /// Parent id (0 = leader), null when out of the tree.
     pub parent: Option<u32>,
     /// In communication.

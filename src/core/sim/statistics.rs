@@ -183,6 +183,7 @@ impl Simulation {
                     rho: pick(|d| &d.rho),
                     lower: pick(|d| &d.lower),
                     upper: pick(|d| &d.upper),
+                    bound_violation: diag.is_some_and(|d| d.bound_violation),
                     s: pick(|d| &d.s),
                     u: arr6(&f.u),
                     tau_cmd: arr6(&f.tau_cmd),
