@@ -1956,13 +1956,20 @@ components:
     FollowerSummary:
       type: object
       additionalProperties: false
-      required: [id, active_until_s, bound_violations, max_abs_error_last_10s, settling_time_s, unsettled_reason, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
+      required: [id, active_until_s, bound_exits, samples_outside_bound, max_abs_error_last_10s, settling_time_s, unsettled_reason, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
       properties:
         id: { type: integer, minimum: 0 }
         active_until_s:
           description: First time the follower left the formation (comm loss, or no slot after a formation change), s; null if it never left.
           $ref: "#/components/schemas/Num"
-        bound_violations: { type: integer, minimum: 0 }
+        bound_exits:
+          description: Times the error left its bound (a sample outside after one inside); the PPFNTSMC restarts its bound at each exit, so there every sample outside is one.
+          type: integer
+          minimum: 0
+        samples_outside_bound:
+          description: Samples in formation at which the error was outside the bound it was checked against.
+          type: integer
+          minimum: 0
         max_abs_error_last_10s:
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
         settling_time_s:

@@ -256,10 +256,11 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
     let _ = writeln!(out, "status: {:?}", s.status);
     let _ = writeln!(
         out,
-        "{:>3} {:>8} {:>6} {:>9} {:>9} {:>7}  {:<41} {:<29}",
+        "{:>3} {:>8} {:>6} {:>8} {:>9} {:>9} {:>7}  {:<41} {:<29}",
         "id",
         "lost_at",
-        "viol",
+        "exits",
+        "outside",
         "settle_s",
         "overshoot",
         "sat%",
@@ -275,10 +276,11 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
         let sat = f.saturated_fraction.iter().cloned().fold(0.0, f64::max) * 100.0;
         let _ = writeln!(
             out,
-            "{:>3} {:>8} {:>6} {:>9} {:>8.1}% {:>6.1}%  {:<41} {:<29}",
+            "{:>3} {:>8} {:>6} {:>8} {:>9} {:>8.1}% {:>6.1}%  {:<41} {:<29}",
             f.id,
             f.active_until_s.map_or("-".into(), |t| format!("{t:.2}")),
-            f.bound_violations,
+            f.bound_exits,
+            f.samples_outside_bound,
             f.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
             overshoot,
             sat,

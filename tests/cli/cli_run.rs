@@ -122,7 +122,8 @@ fn summary_json_has_the_documented_names() {
     for key in [
         "id",
         "active_until_s",
-        "bound_violations",
+        "bound_exits",
+        "samples_outside_bound",
         "max_abs_error_last_10s",
         "settling_time_s",
         "max_abs_tau",

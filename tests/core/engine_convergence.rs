@@ -26,7 +26,8 @@ fn norm(v: &[f64; 6]) -> f64 {
 fn halving_the_step_keeps_the_metrics() {
     let (a, b) = (run(10), run(20));
     for (fa, fb) in a.followers.iter().zip(&b.followers) {
-        assert_eq!(fa.bound_violations, fb.bound_violations);
+        assert_eq!(fa.bound_exits, fb.bound_exits);
+        assert_eq!(fa.samples_outside_bound, fb.samples_outside_bound);
         assert_eq!(fa.phases.len(), fb.phases.len());
         for (pa, pb) in fa.phases.iter().zip(&fb.phases) {
             let (sa, sb) = (pa.settling_time_s.unwrap(), pb.settling_time_s.unwrap());

@@ -88,7 +88,8 @@ fn reconfigurations_match_the_paper() {
 #[test]
 fn no_active_follower_ever_leaves_its_bound() {
     for f in &paper().summary.followers {
-        assert_eq!(f.bound_violations, 0, "follower {}", f.id);
+        assert_eq!(f.bound_exits, 0, "follower {}", f.id);
+        assert_eq!(f.samples_outside_bound, 0, "follower {}", f.id);
     }
     // Cross-check against the telemetry itself: every active sample inside (-cl ρ, cu ρ).
     for r in &paper().telemetry {
@@ -269,7 +270,7 @@ fn different_seeds_change_the_current() {
 fn paper_literal_reports_its_broken_bounds() {
     // MODEL §9: the printed gains break the bounds; the run must say so, never panic or NaN.
     let r = run(scenario::preset("paper-literal").unwrap());
-    let violations: u64 = r.summary.followers.iter().map(|f| f.bound_violations).sum();
+    let violations: u64 = r.summary.followers.iter().map(|f| f.bound_exits).sum();
     match &r.summary.status {
         SimStatus::Finished => assert!(violations > 0, "paper-literal kept every bound"),
         SimStatus::Failed { reason } => assert!(!reason.is_empty()),

@@ -250,12 +250,14 @@ fn the_paper_run_settles_every_phase() {
 /// What tests share of a finished run (a `Simulation` is not `Sync`).
 struct Finished {
     telemetry: Vec<TelemetryRow>,
+    summary: Summary,
 }
 
 fn finished(s: scenario::Scenario) -> Finished {
-    let (sim, _) = run(s);
+    let (sim, summary) = run(s);
     Finished {
         telemetry: sim.telemetry().iter().cloned().collect(),
+        summary,
     }
 }
 
@@ -346,4 +348,85 @@ fn the_snapshot_flags_a_violation_too() {
         }
     }
     assert!(seen, "paper-literal violates a bound in its first 20 s");
+}
+
+/// (samples outside, exits) of follower `id` counted from its telemetry rows: an exit is a
+/// flagged row whose previous sample was not flagged.
+fn counted_from_rows(run: &Finished, id: u32) -> (u64, u64) {
+    let rows: Vec<_> = run
+        .telemetry
+        .iter()
+        .filter(|r| r.vehicle == id && r.active)
+        .collect();
+    let outside = rows.iter().filter(|r| flagged(r)).count() as u64;
+    let exits = rows
+        .iter()
+        .enumerate()
+        .filter(|(i, r)| flagged(r) && (*i == 0 || !flagged(rows[i - 1])))
+        .count() as u64;
+    (outside, exits)
+}
+
+fn measures(run: &Finished, id: u32) -> (u64, u64) {
+    let v = summary_json(&run.summary);
+    let f = v["followers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["id"] == id)
+        .unwrap()
+        .clone();
+    let get = |key: &str| {
+        f[key]
+            .as_u64()
+            .unwrap_or_else(|| panic!("follower summary lacks {key}: {f}"))
+    };
+    (get("samples_outside_bound"), get("bound_exits"))
+}
+
+#[test]
+fn both_violation_measures_are_reported_for_both_controllers() {
+    // FTITSMC never restarts its bound: an exit lasts until the error is back inside.
+    let run = ftitsmc_run();
+    let (mut outside_total, mut exits_total) = (0, 0);
+    for id in 1..=5 {
+        let (outside, exits) = measures(run, id);
+        assert_eq!(
+            (outside, exits),
+            counted_from_rows(run, id),
+            "ftitsmc follower {id}"
+        );
+        outside_total += outside;
+        exits_total += exits;
+    }
+    assert!(
+        exits_total > 0 && outside_total > exits_total,
+        "{outside_total} {exits_total}"
+    );
+
+    // The PPFNTSMC restarts its bound at every exit, so the next sample is inside again.
+    let run = literal_run();
+    let mut exits_total = 0;
+    for id in 1..=5 {
+        let (outside, exits) = measures(run, id);
+        let (rows_outside, _) = counted_from_rows(run, id);
+        assert_eq!(outside, rows_outside, "ppfntsmc follower {id}");
+        assert_eq!(
+            exits, outside,
+            "ppfntsmc follower {id}: every exit restarts"
+        );
+        exits_total += exits;
+    }
+    assert!(exits_total > 0);
+
+    // And the paper run keeps every bound by both measures.
+    let v = summary_json(&paper_summary());
+    for f in v["followers"].as_array().unwrap() {
+        assert_eq!(f["bound_exits"], 0, "{f}");
+        assert_eq!(f["samples_outside_bound"], 0, "{f}");
+    }
+}
+
+fn paper_summary() -> Summary {
+    run(scenario::paper()).1
 }

@@ -4,7 +4,6 @@
 
 use std::collections::BTreeMap;
 
-use super::statistics::{Phase, PhaseEnd};
 use super::{LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation};
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, SlotAssignment, Tree, formation_error};
@@ -261,8 +260,7 @@ impl Simulation {
             let f = &mut self.followers[i];
             f.controller.restart(t, &z1);
             f.z1 = Some(z1);
-            f.stats.end_phase(t, PhaseEnd::Reconfigured);
-            f.stats.phases.push(Phase::new(t, &z1));
+            f.stats.restart_phase(t, &z1);
         }
         let (assign, assign_cost, unassigned) = match assignment {
             Some(a) => (Some(a.slot_of), Some(a.cost), a.unassigned),

@@ -241,8 +241,11 @@ pub struct FollowerSummary {
     /// First time the follower left the formation (comm loss, or left without a slot by a
     /// formation change), s; null if it never left.
     pub active_until_s: Option<f64>,
-    /// Samples at which an active follower's error left its bound.
-    pub bound_violations: u64,
+    /// Times the error left its bound: samples outside it after one inside (the PPFNTSMC
+    /// restarts its bound at each, so there every sample outside is an exit).
+    pub bound_exits: u64,
+    /// Samples in formation at which the error was outside the bound in force.
+    pub samples_outside_bound: u64,
     /// Max |z₁| over the final window, per channel (null if inactive then).
     pub max_abs_error_last_10s: Option<[f64; 6]>,
     /// Time after the start of the final formation phase at which every channel was last back inside the ρ∞ band, s.

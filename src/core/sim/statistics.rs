@@ -16,7 +16,12 @@ use crate::core::vehicle::lumped_disturbance;
 #[derive(Debug, Clone, Default)]
 pub(super) struct Stats {
     pub(super) active_until_s: Option<f64>,
-    pub(super) bound_violations: u64,
+    /// Active samples with the error outside the bound it was checked against.
+    pub(super) samples_outside: u64,
+    /// Samples outside the bound after one inside it.
+    pub(super) exits: u64,
+    /// The error is outside the bound in force after the last sample (a restart puts it inside).
+    pub(super) outside: bool,
     pub(super) active_samples: u64,
     pub(super) final_max: Option<[f64; 6]>,
     pub(super) max_abs_tau: [f64; 6],
@@ -79,6 +84,14 @@ impl Stats {
         }
     }
 
+    /// A new phase at `t` from the error `z0`: the running one ends as reconfigured, and the
+    /// restarted bound contains the error.
+    pub(super) fn restart_phase(&mut self, t: f64, z0: &Vector6) {
+        self.end_phase(t, PhaseEnd::Reconfigured);
+        self.phases.push(Phase::new(t, z0));
+        self.outside = false;
+    }
+
     /// The follower left the formation at `t`.
     pub(super) fn left_formation(&mut self, t: f64) {
         self.active_until_s.get_or_insert(t);
@@ -111,6 +124,15 @@ impl Simulation {
             if active {
                 let st = &mut f.stats;
                 st.active_samples += 1;
+                if let Some(d) = &f.diag {
+                    if d.bound_violation {
+                        st.samples_outside += 1;
+                        if !st.outside {
+                            st.exits += 1;
+                        }
+                    }
+                    st.outside = d.bound_violation && !d.bound_restarted;
+                }
                 for c in 0..6 {
                     st.max_abs_tau[c] = st.max_abs_tau[c].max(f.tau_sat[c].abs());
                     if f.tau_cmd[c].abs() >= f.plant.actuators.tau_max[c] {
@@ -253,7 +275,8 @@ impl Simulation {
                 FollowerSummary {
                     id: f.id,
                     active_until_s: st.active_until_s,
-                    bound_violations: st.bound_violations,
+                    bound_exits: st.exits,
+                    samples_outside_bound: st.samples_outside,
                     max_abs_error_last_10s: st.final_max,
                     settling_time_s: phases.last().and_then(|p| p.settling_time_s),
                     unsettled_reason: phases.last().and_then(|p| p.unsettled_reason),

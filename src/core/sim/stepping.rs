@@ -87,9 +87,6 @@ impl Simulation {
             f.tau_sat = f.plant.actuators.saturate(&f.tau_cmd);
             f.accel_est = f_hat + g * f.tau_sat + f.eso.dl_hat;
             f.z1 = Some(z1);
-            if out.diag.bound_violation {
-                f.stats.bound_violations += 1;
-            }
             f.diag = Some(out.diag);
         }
         let lost = self.scenario.reconfiguration.lost_behaviour;
