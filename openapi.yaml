@@ -1934,6 +1934,20 @@ components:
         telemetry:
           type: array
           items: { $ref: "#/components/schemas/TelemetryRow" }
+    Outcome:
+      description: "The verdict on a follower or a run, for sweeps to count: `held` (no bound violation, every phase settled), `violated` (the error left its bound), `unsettled` (no violation, but a phase ended outside the ρ∞ band), `failed` (the run stopped on a numerical failure, of this follower for a follower's verdict; with the reason)."
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [verdict]
+          properties:
+            verdict: { type: string, enum: [held, violated, unsettled] }
+        - type: object
+          additionalProperties: false
+          required: [verdict, reason]
+          properties:
+            verdict: { const: failed }
+            reason: { type: string }
     UnsettledReason:
       description: "Why a phase ended with the error outside the ρ∞ band: the follower left the formation (`left_formation`), a reconfiguration restarted it (`reconfigured`), the run ended (`run_ended`), failed (`run_failed`) or goes on (`in_progress`); null when it settled."
       anyOf:
@@ -1956,7 +1970,7 @@ components:
     FollowerSummary:
       type: object
       additionalProperties: false
-      required: [id, active_until_s, bound_exits, samples_outside_bound, max_abs_error_last_10s, settling_time_s, unsettled_reason, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
+      required: [id, active_until_s, bound_exits, samples_outside_bound, max_abs_error_last_10s, settling_time_s, unsettled_reason, outcome, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
       properties:
         id: { type: integer, minimum: 0 }
         active_until_s:
@@ -1976,6 +1990,7 @@ components:
           description: The final phase's settling time, s (null if it ended unsettled).
           $ref: "#/components/schemas/Num"
         unsettled_reason: { $ref: "#/components/schemas/UnsettledReason" }
+        outcome: { $ref: "#/components/schemas/Outcome" }
         phases:
           type: array
           items: { $ref: "#/components/schemas/PhaseSummary" }
@@ -2000,7 +2015,7 @@ components:
     Summary:
       type: object
       additionalProperties: false
-      required: [scenario, controller, seed, duration_s, samples, wall_time_s, status, followers, reconfigurations]
+      required: [scenario, controller, seed, duration_s, samples, wall_time_s, status, outcome, followers, reconfigurations]
       properties:
         scenario: { type: string }
         controller: { type: string }
@@ -2009,6 +2024,7 @@ components:
         samples: { type: integer, minimum: 0 }
         wall_time_s: { $ref: "#/components/schemas/Num" }
         status: { $ref: "#/components/schemas/SimStatus" }
+        outcome: { $ref: "#/components/schemas/Outcome" }
         followers:
           type: array
           items: { $ref: "#/components/schemas/FollowerSummary" }

@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 
 use crate::core::control::ControllerConfig;
 use crate::core::scenario::{self, Scenario};
-use crate::core::sim::{Simulation, Summary, TelemetryRow};
+use crate::core::sim::{Outcome, Simulation, Summary, TelemetryRow};
 
 /// Options of `auvswarm run`.
 #[derive(Debug, Clone)]
@@ -238,6 +238,15 @@ fn fmt6(v: &[f64; 6], prec: usize) -> String {
         .join(" ")
 }
 
+fn outcome_word(o: &Outcome) -> &'static str {
+    match o {
+        Outcome::Held => "held",
+        Outcome::Violated => "violated",
+        Outcome::Unsettled => "unsettled",
+        Outcome::Failed { .. } => "failed",
+    }
+}
+
 /// A readable summary table for the terminal.
 pub fn summary_table(s: &Summary, ts: f64) -> String {
     let mut out = String::new();
@@ -253,7 +262,12 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
         wall,
         s.samples as f64 * ts / wall
     );
-    let _ = writeln!(out, "status: {:?}", s.status);
+    let _ = writeln!(
+        out,
+        "status: {:?} | outcome: {}",
+        s.status,
+        outcome_word(&s.outcome)
+    );
     let _ = writeln!(
         out,
         "{:>3} {:>8} {:>6} {:>8} {:>9} {:>9} {:>7}  {:<41} {:<29}",

@@ -430,3 +430,83 @@ fn both_violation_measures_are_reported_for_both_controllers() {
 fn paper_summary() -> Summary {
     run(scenario::paper()).1
 }
+
+// ------------------------------------------------------------------ outcome verdicts
+
+fn verdict(v: &serde_json::Value) -> &str {
+    v["outcome"]["verdict"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no outcome verdict in {v}"))
+}
+
+#[test]
+fn the_paper_run_held_every_bound_and_settled() {
+    let v = summary_json(&paper_summary());
+    assert_eq!(verdict(&v), "held");
+    for f in v["followers"].as_array().unwrap() {
+        assert_eq!(verdict(f), "held", "{f}");
+    }
+}
+
+#[test]
+fn a_follower_left_far_off_makes_the_run_unsettled_though_it_finished() {
+    // Zero thrust for AUV-3: it drifts with the current and never reaches its slot.
+    let mut s = scenario::paper();
+    s.duration_s = 20.0;
+    s.followers[2].controller =
+        Some(serde_json::from_str(r#"{"kind": "open_loop", "tau": [0, 0, 0, 0, 0, 0]}"#).unwrap());
+    let (_, summary) = run(s);
+    let v = summary_json(&summary);
+    assert_eq!(v["status"]["state"], "finished");
+    let f3 = &v["followers"][2];
+    assert!(
+        f3["max_abs_error_last_10s"][0].as_f64().unwrap() > 1.0,
+        "{f3}"
+    );
+    assert_eq!(verdict(f3), "unsettled", "{f3}");
+    assert_eq!(f3["unsettled_reason"], "run_ended");
+    assert_eq!(verdict(&v), "unsettled");
+}
+
+#[test]
+fn a_follower_lost_before_it_settles_is_unsettled() {
+    let mut s = scenario::paper();
+    s.duration_s = 6.0;
+    s.events = vec![ScheduledEvent {
+        at: 2.0,
+        event: Event::CommLoss { vehicle: 1 },
+    }];
+    let v = summary_json(&run(s).1);
+    assert_eq!(verdict(&v["followers"][0]), "unsettled");
+    assert_eq!(verdict(&v), "unsettled");
+}
+
+#[test]
+fn violations_and_failures_are_verdicts_with_the_failing_follower_named() {
+    let run = literal_run();
+    let v = summary_json(&run.summary);
+    assert_eq!(
+        v["status"]["state"], "failed",
+        "paper-literal diverges: {}",
+        v["status"]
+    );
+    let reason = v["status"]["reason"].as_str().unwrap();
+    assert_eq!(verdict(&v), "failed");
+    assert_eq!(v["outcome"]["reason"], reason);
+    let mut failed = 0;
+    for f in v["followers"].as_array().unwrap() {
+        let id = f["id"].as_u64().unwrap();
+        if reason.contains(&format!("follower {id}:")) {
+            failed += 1;
+            assert_eq!(verdict(f), "failed", "{f}");
+            assert_eq!(f["outcome"]["reason"], reason);
+        } else {
+            assert!(f["bound_exits"].as_u64().unwrap() > 0);
+            assert_eq!(verdict(f), "violated", "{f}");
+        }
+    }
+    assert_eq!(failed, 1, "the failure names one follower: {reason}");
+    // FTITSMC leaves its (reported) bound in the paper run without failing.
+    let v = summary_json(&ftitsmc_run().summary);
+    assert_eq!(verdict(&v), "violated");
+}

@@ -91,19 +91,40 @@ pub struct Simulation {
     fired: Vec<TriggerFiring>,
     warnings: Vec<Warning>,
     status: SimStatus,
+    /// The follower a failed run failed on, if the failure was one follower's.
+    failed_follower: Option<u32>,
 }
 
 fn arr6(v: &Vector6) -> [f64; 6] {
     [v[0], v[1], v[2], v[3], v[4], v[5]]
 }
 
-fn follower_error(id: u32, e: SimError) -> SimError {
-    match e {
+/// Why a stage of a sample failed, and the follower it failed on, if one.
+struct Failure {
+    follower: Option<u32>,
+    error: SimError,
+}
+
+impl From<SimError> for Failure {
+    fn from(error: SimError) -> Self {
+        Failure {
+            follower: None,
+            error,
+        }
+    }
+}
+
+fn follower_error(id: u32, e: SimError) -> Failure {
+    let error = match e {
         SimError::Diverged(m) => SimError::Diverged(format!("follower {id}: {m}")),
         SimError::Singular { theta, cos_theta } => SimError::Diverged(format!(
             "follower {id}: Euler-angle singularity (theta = {theta:.4} rad, |cos theta| = {cos_theta:.1e})"
         )),
         other => SimError::Diverged(format!("follower {id}: {other}")),
+    };
+    Failure {
+        follower: Some(id),
+        error,
     }
 }
 
@@ -168,8 +189,9 @@ impl Simulation {
                 self.finish();
             } else if let Err(e) = self.advance() {
                 self.status = SimStatus::Failed {
-                    reason: format!("t = {t:.3} s: {e}"),
+                    reason: format!("t = {t:.3} s: {}", e.error),
                 };
+                self.failed_follower = e.follower;
             } else if self.step >= self.total_steps {
                 self.finish();
             }
@@ -195,7 +217,7 @@ impl Simulation {
 
     /// The stages of one sample, in order: events due now, control (parents first), the
     /// sample's telemetry and statistics, then plant and observer over [t, t + Ts).
-    fn advance(&mut self) -> Result<(), SimError> {
+    fn advance(&mut self) -> Result<(), Failure> {
         let k = self.step;
         let t = self.time();
         self.apply_due_events(k, t)?;

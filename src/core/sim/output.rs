@@ -252,6 +252,8 @@ pub struct FollowerSummary {
     pub settling_time_s: Option<f64>,
     /// Why the final phase never settled (null when it did).
     pub unsettled_reason: Option<UnsettledReason>,
+    /// What happened to this follower, in one word a sweep can count.
+    pub outcome: Outcome,
     /// Every formation phase this follower took part in.
     pub phases: Vec<PhaseSummary>,
     /// Max |sat(τ)| per channel.
@@ -297,6 +299,23 @@ pub struct PhaseSummary {
     pub overshoot_percent: f64,
 }
 
+/// The verdict on a follower or a run.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "verdict", rename_all = "snake_case")]
+pub enum Outcome {
+    /// No bound violation, and every formation phase settled.
+    Held,
+    /// The error left its bound at least once.
+    Violated,
+    /// No violation, but some phase ended with the error outside the ρ∞ band.
+    Unsettled,
+    /// The run stopped on a numerical failure (of this follower, for a follower's verdict).
+    Failed {
+        /// What went wrong, where and when (the status's reason).
+        reason: String,
+    },
+}
+
 /// Why a formation phase ended with the error outside the ρ∞ band.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -330,6 +349,8 @@ pub struct Summary {
     pub wall_time_s: Option<f64>,
     /// Final status.
     pub status: SimStatus,
+    /// What happened in the run, in one word a sweep can count.
+    pub outcome: Outcome,
     /// Per follower.
     pub followers: Vec<FollowerSummary>,
     /// Every tree or formation change, the initial tree first.

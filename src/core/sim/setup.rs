@@ -118,6 +118,7 @@ impl Simulation {
             fired: Vec::new(),
             warnings: checked.warnings,
             status: SimStatus::Running,
+            failed_follower: None,
             followers,
             tree: Tree::default(),
             scenario,

@@ -3,11 +3,10 @@
 //! saturation, triggers, observer errors), and [`Simulation::summary`].
 
 use super::{
-    Follower, FollowerSummary, ObserverRms, PhaseSummary, SimStatus, Simulation, Summary,
-    TelemetryRow, UnsettledReason, arr6, follower_error,
+    Failure, Follower, FollowerSummary, ObserverRms, Outcome, PhaseSummary, SimStatus, Simulation,
+    Summary, TelemetryRow, UnsettledReason, arr6, follower_error,
 };
 use crate::core::control::ControlDiagnostics;
-use crate::core::error::SimError;
 use crate::core::math::{Vector3, Vector6};
 use crate::core::vehicle::kinematics::jacobian;
 use crate::core::vehicle::lumped_disturbance;
@@ -101,7 +100,7 @@ impl Stats {
 
 impl Simulation {
     /// Telemetry row and summary statistics for sample k (state at t, command over [t, t + Ts)).
-    pub(super) fn record(&mut self, k: u64, t: f64, vc: &Vector3) -> Result<(), SimError> {
+    pub(super) fn record(&mut self, k: u64, t: f64, vc: &Vector3) -> Result<(), Failure> {
         let every = self.scenario.telemetry.every as u64;
         let settle = self.scenario.telemetry.observer_settle_s;
         let final_from = self.scenario.duration_s - self.scenario.telemetry.final_window_s;
@@ -170,7 +169,7 @@ impl Simulation {
                     }
                 }
             }
-            let x2_true = jacobian(&f.state.eta)? * f.state.v;
+            let x2_true = jacobian(&f.state.eta).map_err(|e| follower_error(f.id, e))? * f.state.v;
             if t >= settle {
                 let st = &mut f.stats;
                 st.obs_n += 1;
@@ -258,9 +257,39 @@ impl Simulation {
         }
     }
 
+    /// One follower's verdict: failed (the run failed on it), violated (its error left a bound),
+    /// unsettled (some phase ended outside the band), or held.
+    fn follower_outcome(&self, f: &Follower, phases: &[PhaseSummary]) -> Outcome {
+        match &self.status {
+            SimStatus::Failed { reason } if self.failed_follower == Some(f.id) => Outcome::Failed {
+                reason: reason.clone(),
+            },
+            _ if f.stats.exits > 0 => Outcome::Violated,
+            _ if phases.iter().any(|p| p.unsettled_reason.is_some()) => Outcome::Unsettled,
+            _ => Outcome::Held,
+        }
+    }
+
+    /// The run's verdict: failed, else the worst of its followers' (violated, unsettled, held).
+    fn run_outcome(&self, followers: &[FollowerSummary]) -> Outcome {
+        if let SimStatus::Failed { reason } = &self.status {
+            return Outcome::Failed {
+                reason: reason.clone(),
+            };
+        }
+        let any = |o: Outcome| followers.iter().any(|f| f.outcome == o);
+        if any(Outcome::Violated) {
+            Outcome::Violated
+        } else if any(Outcome::Unsettled) {
+            Outcome::Unsettled
+        } else {
+            Outcome::Held
+        }
+    }
+
     /// The run summary so far (complete once the run is done).
     pub fn summary(&self) -> Summary {
-        let followers = self
+        let followers: Vec<FollowerSummary> = self
             .followers
             .iter()
             .map(|f| {
@@ -280,6 +309,7 @@ impl Simulation {
                     max_abs_error_last_10s: st.final_max,
                     settling_time_s: phases.last().and_then(|p| p.settling_time_s),
                     unsettled_reason: phases.last().and_then(|p| p.unsettled_reason),
+                    outcome: self.follower_outcome(f, &phases),
                     phases,
                     max_abs_tau: st.max_abs_tau,
                     saturated_fraction: st.saturated.map(|c| c as f64 / n),
@@ -295,7 +325,9 @@ impl Simulation {
                 }
             })
             .collect();
+        let outcome = self.run_outcome(&followers);
         Summary {
+            outcome,
             scenario: self.scenario.name.clone(),
             controller: self
                 .followers

@@ -2,7 +2,7 @@
 //! then plant and observer integrated together over the sample with n_sub RK4 sub-steps under
 //! the held command (MODEL §7).
 
-use super::{Simulation, TriggerFiring, follower_error};
+use super::{Failure, Simulation, TriggerFiring, follower_error};
 use crate::core::control::FollowerSignals;
 use crate::core::error::SimError;
 use crate::core::formation::{LEADER, formation_error};
@@ -44,7 +44,7 @@ impl std::ops::Mul<f64> for OdeState {
 
 impl Simulation {
     /// Control at sample time `t`: the held command of every follower.
-    pub(super) fn control(&mut self, t: f64) -> Result<(), SimError> {
+    pub(super) fn control(&mut self, t: f64) -> Result<(), Failure> {
         let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(t);
         // Control in tree order, parents first (MODEL §5), then the vehicles out of formation.
         for oi in 0..self.order.len() {
@@ -65,8 +65,14 @@ impl Simulation {
             let slot = f.slot.unwrap_or([0.0; 3]);
             let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
             let z2 = f.eso.x2_hat - x2_p;
-            let f_hat = f.nominal.earth_f(&f.state.eta, &f.eso.x2_hat)?;
-            let g = f.nominal.earth_g(&f.state.eta)?;
+            let f_hat = f
+                .nominal
+                .earth_f(&f.state.eta, &f.eso.x2_hat)
+                .map_err(|e| follower_error(f.id, e))?;
+            let g = f
+                .nominal
+                .earth_g(&f.state.eta)
+                .map_err(|e| follower_error(f.id, e))?;
             let signals = FollowerSignals {
                 t,
                 z1,
@@ -113,7 +119,7 @@ impl Simulation {
 
     /// Plant and observer of every follower from `t` to `t + Ts` under the held commands and the
     /// current `vc` (m/s, NED) held over the sample.
-    pub(super) fn integrate(&mut self, t: f64, vc: &Vector3) -> Result<(), SimError> {
+    pub(super) fn integrate(&mut self, t: f64, vc: &Vector3) -> Result<(), Failure> {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let h = self.h;
