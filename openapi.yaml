@@ -1846,12 +1846,18 @@ components:
     VehicleSnapshot:
       type: object
       additionalProperties: false
-      required: [id, eta, v, tau, error, lower, upper, bound_violation, parent, comm, slot, triggered, faulted]
+      required: [id, eta, v, tau, saturated, error, lower, upper, bound_violation, parent, comm, slot, triggered, faulted]
       properties:
         id: { type: integer, minimum: 0 }
         eta: { description: "Pose η: x, y, z (m, NED), φ, θ, ψ (rad).", $ref: "#/components/schemas/Vec6" }
         v: { description: "Body velocity ν: u, v, w (m/s), p, q, r (rad/s).", $ref: "#/components/schemas/Vec6" }
         tau: { description: "Actuator output, N and N·m, body frame.", $ref: "#/components/schemas/Vec6" }
+        saturated:
+          description: "Channels whose held command is at or past its limit, |τ_cmd| ≥ τ_max (the definition the summary's saturated_fraction and recordings use)."
+          type: array
+          items: { type: boolean }
+          minItems: 6
+          maxItems: 6
         error:
           description: Formation error z₁; null while out of formation.
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
@@ -1995,7 +2001,9 @@ components:
           type: array
           items: { $ref: "#/components/schemas/PhaseSummary" }
         max_abs_tau: { $ref: "#/components/schemas/Vec6" }
-        saturated_fraction: { $ref: "#/components/schemas/Vec6" }
+        saturated_fraction:
+          description: "Fraction of samples in formation at which each channel was saturated: the held command at or past its limit, |τ_cmd| ≥ τ_max."
+          $ref: "#/components/schemas/Vec6"
         triggers:
           type: array
           items: { type: integer, minimum: 0 }

@@ -32,6 +32,7 @@ use serde::Serialize;
 use serde_json::{Value, json};
 
 use crate::core::sim::{LogEntry, TelemetryRow, VehicleSnapshot};
+use crate::core::vehicle::actuator::saturated;
 
 /// Message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "json";
@@ -242,7 +243,7 @@ pub struct Control {
     pub tau_act: [f64; 6],
     /// Saturation limit per channel: N, N·m.
     pub tau_max: [f64; 6],
-    /// Channels at or past their limit.
+    /// Channels whose held command is at or past its limit (one definition, `core::vehicle::actuator::saturated`).
     pub saturated: [bool; 6],
     /// Continuous demand u (recordings only).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -253,28 +254,27 @@ pub struct Control {
 }
 
 impl Control {
-    /// From a telemetry row; saturated as the summary counts it (|τ_cmd| ≥ τ_max).
+    /// From a telemetry row.
     pub fn from_row(r: &TelemetryRow, tau_max: &[f64; 6]) -> Self {
         Control {
             t: r.t,
             vehicle: r.vehicle,
             tau_act: r.tau_act,
             tau_max: *tau_max,
-            saturated: std::array::from_fn(|k| r.tau_cmd[k].abs() >= tau_max[k]),
+            saturated: saturated(&r.tau_cmd, tau_max),
             u: Some(r.u),
             tau_cmd: Some(r.tau_cmd),
         }
     }
 
-    /// From a snapshot's follower: the snapshot has only the actuator output, so
-    /// saturated means |τ_act| at its limit.
+    /// From a snapshot's follower (the engine marked the saturated channels).
     pub fn from_snapshot(t: f64, v: &VehicleSnapshot, tau_max: &[f64; 6]) -> Self {
         Control {
             t,
             vehicle: v.id,
             tau_act: v.tau,
             tau_max: *tau_max,
-            saturated: std::array::from_fn(|k| v.tau[k].abs() >= tau_max[k]),
+            saturated: v.saturated,
             u: None,
             tau_cmd: None,
         }

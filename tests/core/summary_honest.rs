@@ -510,3 +510,68 @@ fn violations_and_failures_are_verdicts_with_the_failing_follower_named() {
     let v = summary_json(&ftitsmc_run().summary);
     assert_eq!(verdict(&v), "violated");
 }
+
+// ------------------------------------------------------------------ saturation
+
+#[test]
+fn saturation_means_one_thing_in_the_summary_recordings_and_the_live_stream() {
+    // AUV-1's and AUV-2's faults from the start, while they converge under saturation: a
+    // faulted output differs from the command.
+    let mut s = scenario::paper();
+    s.duration_s = 4.0;
+    for f in &mut s.followers[..2] {
+        f.fault.as_mut().unwrap().onset_s = 0.0;
+    }
+    let tau_max = s.tau_max;
+    let mut sim = Simulation::new(s, None).unwrap();
+    let (mut live_saturated, mut differs) = (0, 0);
+    loop {
+        let running = sim.step().running;
+        let snap = sim.snapshot();
+        let t = snap.t - sim.sample_time();
+        for v in &snap.vehicles {
+            let row = sim
+                .telemetry()
+                .iter()
+                .rev()
+                .find(|r| r.vehicle == v.id)
+                .unwrap();
+            assert!((row.t - t).abs() < 1e-9);
+            let recorded = auvswarm::signals::Control::from_row(row, &tau_max).saturated;
+            let live = auvswarm::signals::Control::from_snapshot(t, v, &tau_max).saturated;
+            assert_eq!(live, recorded, "follower {} at t = {t}", v.id);
+            assert_eq!(
+                recorded,
+                auvswarm::core::vehicle::actuator::saturated(&row.tau_cmd, &tau_max)
+            );
+            live_saturated += live.iter().filter(|x| **x).count();
+            differs += (0..6)
+                .filter(|&k| (row.tau_act[k].abs() >= tau_max[k]) != recorded[k])
+                .count();
+        }
+        if !running {
+            break;
+        }
+    }
+    assert!(
+        live_saturated > 0,
+        "the paper run saturates while converging"
+    );
+    assert!(differs > 0, "faulted outputs tell the two readings apart");
+    // The summary counts the same samples.
+    let summary = sim.summary();
+    for f in &summary.followers {
+        let rows: Vec<_> = sim
+            .telemetry()
+            .iter()
+            .filter(|r| r.vehicle == f.id && r.active)
+            .collect();
+        for k in 0..6 {
+            let n = rows
+                .iter()
+                .filter(|r| auvswarm::signals::Control::from_row(r, &tau_max).saturated[k])
+                .count();
+            assert_eq!(f.saturated_fraction[k], n as f64 / rows.len() as f64);
+        }
+    }
+}

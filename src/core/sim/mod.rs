@@ -250,6 +250,7 @@ impl Simulation {
                     eta: arr6(&f.state.eta),
                     v: arr6(&f.state.v),
                     tau: arr6(&f.tau_act),
+                    saturated: f.plant.actuators.saturated(&f.tau_cmd),
                     error: f.z1.map(|z| arr6(&z)),
                     lower: f.diag.as_ref().map(|d| arr6(&d.lower)),
                     upper: f.diag.as_ref().map(|d| arr6(&d.upper)),

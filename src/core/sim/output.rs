@@ -213,6 +213,8 @@ pub struct VehicleSnapshot {
     pub v: [f64; 6],
     /// Actuator output, body frame.
     pub tau: [f64; 6],
+    /// Channels whose held command is at or past its limit ([`saturated`](crate::core::vehicle::actuator::saturated)).
+    pub saturated: [bool; 6],
     /// Formation error z₁ (null while out of formation).
     pub error: Option<[f64; 6]>,
     /// Lower performance bound.
@@ -258,7 +260,7 @@ pub struct FollowerSummary {
     pub phases: Vec<PhaseSummary>,
     /// Max |sat(τ)| per channel.
     pub max_abs_tau: [f64; 6],
-    /// Fraction of active samples with |τ_k| at the limit.
+    /// Fraction of active samples at which channel k was saturated (|τ_cmd,k| ≥ τ_max,k).
     pub saturated_fraction: [f64; 6],
     /// Trigger count per channel (active samples).
     pub triggers: [u64; 6],

@@ -132,11 +132,12 @@ impl Simulation {
                     }
                     st.outside = d.bound_violation && !d.bound_restarted;
                 }
+                let saturated = f.plant.actuators.saturated(&f.tau_cmd);
+                for (count, on) in st.saturated.iter_mut().zip(saturated) {
+                    *count += u64::from(on);
+                }
                 for c in 0..6 {
                     st.max_abs_tau[c] = st.max_abs_tau[c].max(f.tau_sat[c].abs());
-                    if f.tau_cmd[c].abs() >= f.plant.actuators.tau_max[c] {
-                        st.saturated[c] += 1;
-                    }
                     if f.triggered[c] {
                         st.triggers[c] += 1;
                         if let Some(prev) = st.last_trigger_t[c] {

@@ -88,6 +88,14 @@ impl ActuatorFault {
     }
 }
 
+/// Which channels are saturated: the held command reaches its limit, `|τ_cmd,k| ≥ τ_max,k`, so
+/// `sat(τ)` delivers the limit instead of the command (paper eq. 3). The one definition of
+/// "saturated" that the summary, recordings and the live stream use; a fault's effect on the
+/// output does not enter it.
+pub fn saturated(tau_cmd: &[f64; 6], tau_max: &[f64; 6]) -> [bool; 6] {
+    std::array::from_fn(|k| tau_cmd[k].abs() >= tau_max[k])
+}
+
 /// The thrusters of one vehicle: saturation limits and an optional (scheduled) fault.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -139,6 +147,13 @@ impl Actuators {
                 x
             }
         })
+    }
+
+    /// [`saturated`] for the held command `tau_cmd` under these limits.
+    #[inline]
+    pub fn saturated(&self, tau_cmd: &Vector6) -> [bool; 6] {
+        let arr = |v: &Vector6| std::array::from_fn(|k| v[k]);
+        saturated(&arr(tau_cmd), &arr(&self.tau_max))
     }
 
     /// The fault-time distribution `b_k(t)` (paper eq. 5); zero without a fault.
