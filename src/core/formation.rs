@@ -105,6 +105,16 @@ pub fn prim_point(metric: CostMetric, eta: &Vector6, slot: &[f64; 3]) -> [f64; 3
     }
 }
 
+/// Where Prim places a follower when the tree is rebuilt for new slots (a formation change):
+/// where its slot puts it, `η_d + slot` under the measured metric (the measured positions still
+/// show the formation being left), the slot itself under the slot metric.
+pub fn prim_target_point(metric: CostMetric, eta_d: &Vector6, slot: &[f64; 3]) -> [f64; 3] {
+    match metric {
+        CostMetric::Slots => *slot,
+        CostMetric::Measured => [eta_d[0] + slot[0], eta_d[1] + slot[1], eta_d[2] + slot[2]],
+    }
+}
+
 /// Where Hungarian places a follower, relative to the leader at `eta_d`: its measured offset,
 /// or under the slot metric its slot (a follower without one is costed from where it is).
 pub fn assignment_point(

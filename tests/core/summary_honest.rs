@@ -575,3 +575,46 @@ fn saturation_means_one_thing_in_the_summary_recordings_and_the_live_stream() {
         }
     }
 }
+
+// ------------------------------------------------------------------ measured metric
+
+#[test]
+fn the_measured_metric_builds_the_new_formations_tree_at_a_formation_change() {
+    // Prim over the positions before the change kept the old chain (cost 19.0); the new slots
+    // give the paper's star at slot 2 (cost 14), whichever metric.
+    let mut s = scenario::paper();
+    s.reconfiguration.metric = scenario::CostMetric::Measured;
+    s.duration_s = 71.0;
+    let (_, summary) = run(s);
+    let change = summary
+        .reconfigurations
+        .iter()
+        .find(|r| r.cause == auvswarm::core::sim::ReconfigurationCause::FormationChange)
+        .unwrap();
+    assert_eq!(
+        change.assignment,
+        Some(std::collections::BTreeMap::from([
+            (2, 0),
+            (3, 1),
+            (4, 2),
+            (5, 3)
+        ]))
+    );
+    assert_eq!(
+        change.parent,
+        std::collections::BTreeMap::from([(3, 0), (2, 3), (4, 3), (5, 3)]),
+        "{change:?}"
+    );
+    assert!(
+        (change.tree_cost - 14.0).abs() < 1e-9,
+        "{}",
+        change.tree_cost
+    );
+    // At the comm loss the measured positions are the settled formation: the paper's tree.
+    let loss = &summary.reconfigurations[1];
+    assert_eq!(
+        loss.parent,
+        std::collections::BTreeMap::from([(2, 0), (3, 2), (5, 3), (4, 5)])
+    );
+    assert!((loss.tree_cost - 19.0).abs() < 0.05, "{}", loss.tree_cost);
+}

@@ -143,8 +143,9 @@ impl Simulation {
         Ok(())
     }
 
-    /// Prim's points: the leader and every active follower under the scenario's metric.
-    fn metric_positions(&self) -> ([f64; 3], Vec<(u32, [f64; 3])>) {
+    /// Prim's points: the leader and every active follower under the scenario's metric; for
+    /// `new_slots` (a formation change) where the slots put the followers.
+    fn metric_positions(&self, new_slots: bool) -> ([f64; 3], Vec<(u32, [f64; 3])>) {
         let t = self.time();
         let (eta_d, _, _) = self.leader.evaluate(t);
         let metric = self.scenario.reconfiguration.metric;
@@ -154,7 +155,12 @@ impl Simulation {
             .filter(|f| f.active())
             .map(|f| {
                 let slot = f.slot.unwrap_or([0.0; 3]);
-                (f.id, formation::prim_point(metric, &f.state.eta, &slot))
+                let p = if new_slots {
+                    formation::prim_target_point(metric, &eta_d, &slot)
+                } else {
+                    formation::prim_point(metric, &f.state.eta, &slot)
+                };
+                (f.id, p)
             })
             .collect();
         (formation::prim_leader_point(metric, &eta_d), members)
@@ -177,9 +183,10 @@ impl Simulation {
         formation::assign_slots(&members, slots)
     }
 
-    /// Prim over the current geometry without applying it.
-    fn plan_topology(&self) -> Result<Tree, SimError> {
-        let (leader, members) = self.metric_positions();
+    /// Prim over the current geometry (for `new_slots`, the geometry the slots set) without
+    /// applying it.
+    fn plan_topology(&self, new_slots: bool) -> Result<Tree, SimError> {
+        let (leader, members) = self.metric_positions(new_slots);
         formation::prim_tree(leader, &members)
     }
 
@@ -225,7 +232,7 @@ impl Simulation {
     ) -> Result<(), SimError> {
         let old = self.tree.clone();
         let tree = if self.scenario.reconfiguration.rebuild_tree || assignment.is_some() {
-            self.plan_topology()?
+            self.plan_topology(assignment.is_some())?
         } else {
             // Keep the tree; a follower whose parent left is reattached to the leader.
             let mut parent = BTreeMap::new();
@@ -236,7 +243,7 @@ impl Simulation {
                 }
                 parent.insert(f.id, p);
             }
-            let (leader, members) = self.metric_positions();
+            let (leader, members) = self.metric_positions(false);
             let pos: BTreeMap<u32, [f64; 3]> = members.into_iter().collect();
             let cost =
                 formation::tree_cost(&parent, |id| if id == LEADER { leader } else { pos[&id] });
