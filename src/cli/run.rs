@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 
 use crate::core::control::ControllerConfig;
 use crate::core::scenario::{self, Scenario};
-use crate::core::sim::{Outcome, Simulation, Summary, TelemetryRow};
+use crate::core::sim::{Simulation, Summary, TelemetryRow};
 
 /// Options of `auvswarm run`.
 #[derive(Debug, Clone)]
@@ -238,15 +238,6 @@ fn fmt6(v: &[f64; 6], prec: usize) -> String {
         .join(" ")
 }
 
-fn outcome_word(o: &Outcome) -> &'static str {
-    match o {
-        Outcome::Held => "held",
-        Outcome::Violated => "violated",
-        Outcome::Unsettled => "unsettled",
-        Outcome::Failed { .. } => "failed",
-    }
-}
-
 /// A readable summary table for the terminal.
 pub fn summary_table(s: &Summary, ts: f64) -> String {
     let mut out = String::new();
@@ -266,41 +257,57 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
         out,
         "status: {:?} | outcome: {}",
         s.status,
-        outcome_word(&s.outcome)
+        s.outcome.verdict()
     );
     let _ = writeln!(
         out,
-        "{:>3} {:>8} {:>6} {:>8} {:>9} {:>9} {:>7}  {:<41} {:<29}",
+        "{:>3} {:<9} {:>8} {:>6} {:>8} {:>7}  {:<41} {:<29}",
         "id",
+        "outcome",
         "lost_at",
         "exits",
         "outside",
-        "settle_s",
-        "overshoot",
         "sat%",
         "max|z1| last window",
         "trigger ratio"
     );
     for f in &s.followers {
-        let overshoot = f
-            .phases
-            .iter()
-            .map(|p| p.overshoot_percent)
-            .fold(0.0, f64::max);
         let sat = f.saturated_fraction.iter().cloned().fold(0.0, f64::max) * 100.0;
         let _ = writeln!(
             out,
-            "{:>3} {:>8} {:>6} {:>8} {:>9} {:>8.1}% {:>6.1}%  {:<41} {:<29}",
+            "{:>3} {:<9} {:>8} {:>6} {:>8} {:>6.1}%  {:<41} {:<29}",
             f.id,
+            f.outcome.verdict(),
             f.active_until_s.map_or("-".into(), |t| format!("{t:.2}")),
             f.bound_exits,
             f.samples_outside_bound,
-            f.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
-            overshoot,
             sat,
             f.max_abs_error_last_10s.map_or("-".into(), |m| fmt6(&m, 4)),
             fmt6(&f.trigger_ratio, 2),
         );
+    }
+    let _ = writeln!(
+        out,
+        "formation phases (settling into the follower's rho_inf band; overshoot past zero relative to the error at the phase start):"
+    );
+    let _ = writeln!(
+        out,
+        "{:>3} {:>8} {:>8} {:>9} {:>9}  unsettled",
+        "id", "start_s", "end_s", "settle_s", "overshoot"
+    );
+    for f in &s.followers {
+        for ph in &f.phases {
+            let line = format!(
+                "{:>3} {:>8.2} {:>8.2} {:>9} {:>8.1}%  {}",
+                f.id,
+                ph.start_s,
+                ph.end_s,
+                ph.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
+                ph.overshoot_percent,
+                ph.unsettled_reason.map_or("", |r| r.as_str()),
+            );
+            let _ = writeln!(out, "{}", line.trim_end());
+        }
     }
     for r in &s.reconfigurations {
         let parents: Vec<String> = r.parent.iter().map(|(c, p)| format!("{p}→{c}")).collect();

@@ -201,3 +201,43 @@ fn bad_scenarios_fail_with_a_message_naming_the_field() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("neither a preset"));
 }
+
+#[test]
+fn the_summary_table_reports_settling_and_overshoot_per_phase() {
+    // Follower 2 has three phases (0 s, the comm loss at 20 s, the formation change at 70 s);
+    // the table must not show the last phase's settling beside the worst phase's overshoot.
+    let mut s = auvswarm::core::scenario::paper();
+    s.duration_s = 25.0;
+    s.telemetry.every = 100;
+    let mut sim = auvswarm::core::sim::Simulation::new(s, None).unwrap();
+    sim.run_to_end();
+    let summary = sim.summary();
+    let table = auvswarm::cli::run::summary_table(&summary, sim.sample_time());
+    let header = table
+        .lines()
+        .position(|l| l.contains("start_s") && l.contains("settle_s") && l.contains("overshoot"))
+        .unwrap_or_else(|| panic!("no per-phase section:\n{table}"));
+    let rows: Vec<Vec<&str>> = table
+        .lines()
+        .skip(header + 1)
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    for f in &summary.followers {
+        for ph in &f.phases {
+            let settle = ph
+                .settling_time_s
+                .map_or("-".to_string(), |t| format!("{t:.2}"));
+            let overshoot = format!("{:.1}%", ph.overshoot_percent);
+            let start = format!("{:.2}", ph.start_s);
+            assert!(
+                rows.iter().any(|r| r.len() >= 5
+                    && r[0] == f.id.to_string()
+                    && r[1] == start
+                    && r[3] == settle
+                    && r[4] == overshoot),
+                "follower {} phase at {start}: settle {settle}, overshoot {overshoot} not in\n{table}",
+                f.id
+            );
+        }
+    }
+}

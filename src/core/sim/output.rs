@@ -318,6 +318,31 @@ pub enum Outcome {
     },
 }
 
+impl Outcome {
+    /// The verdict's snake_case name, as serialised.
+    pub fn verdict(&self) -> &'static str {
+        match self {
+            Outcome::Held => "held",
+            Outcome::Violated => "violated",
+            Outcome::Unsettled => "unsettled",
+            Outcome::Failed { .. } => "failed",
+        }
+    }
+}
+
+impl UnsettledReason {
+    /// The snake_case name, as serialised.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            UnsettledReason::LeftFormation => "left_formation",
+            UnsettledReason::Reconfigured => "reconfigured",
+            UnsettledReason::RunEnded => "run_ended",
+            UnsettledReason::RunFailed => "run_failed",
+            UnsettledReason::InProgress => "in_progress",
+        }
+    }
+}
+
 /// Why a formation phase ended with the error outside the ρ∞ band.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
