@@ -2,6 +2,9 @@
 //! built-in presets (`paper`, `paper-literal`; MODEL §6, §9).
 //!
 //! Every choice the paper leaves open is a field here (see `docs/deviations.md`).
+//!
+//! Longer than 600 lines on purpose: each field's type, default, range check and preset value
+//! sit in this one file, so a new scenario field is added (and reviewed) in one place.
 
 use std::collections::{BTreeMap, BTreeSet};
 

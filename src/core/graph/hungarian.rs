@@ -18,6 +18,9 @@
 //!   (the lowest index; in a search an unmatched column wins a tie, as it ends the search),
 //!   so equal inputs give equal outputs.
 //!
+//! About 620 lines before its tests, on purpose: the initialisation and the augmentations
+//! share the work arrays and the dual invariants above, which read best next to each other.
+//!
 //! Cost O(n²m) in the worst case for n rows ≤ m columns, far less on typical inputs.
 
 use super::{MAX_MAGNITUDE, check_value, counted};
