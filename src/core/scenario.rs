@@ -17,7 +17,7 @@ use crate::core::math::Vector6;
 use crate::core::observer::EsoParams;
 use crate::core::vehicle::ExternalForce;
 use crate::core::vehicle::actuator::ActuatorFault;
-use crate::core::vehicle::current::CurrentParams;
+use crate::core::vehicle::current::{CurrentDiscretisation, CurrentParams};
 use crate::core::vehicle::params::VehicleParams;
 
 pub use crate::core::formation::CostMetric;
@@ -309,7 +309,7 @@ impl<'de> Deserialize<'de> for ScheduledEvent {
             None => return Err(D::Error::missing_field("at")),
             Some(v) => v
                 .as_f64()
-                .ok_or_else(|| D::Error::custom("`at` must be a number of seconds"))?,
+                .ok_or_else(|| D::Error::custom("at: must be a number of seconds"))?,
         };
         let event = Event::deserialize(serde_json::Value::Object(map)).map_err(D::Error::custom)?;
         Ok(ScheduledEvent { at, event })
@@ -317,8 +317,9 @@ impl<'de> Deserialize<'de> for ScheduledEvent {
 }
 
 /// Something that happens to the swarm during a run.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+// Deserialize by hand (below), so that an error inside an event keeps its field path.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Event {
     /// The vehicle stops communicating: it leaves the tree.
     CommLoss {
@@ -365,6 +366,85 @@ pub enum Event {
 
 fn default_severity() -> [f64; 6] {
     [1.0; 6]
+}
+
+/// Every event kind, as the `kind` tag names it.
+pub const EVENT_KINDS: [&str; 7] = [
+    "comm_loss",
+    "comm_restore",
+    "actuator_fault",
+    "clear_fault",
+    "formation_change",
+    "current",
+    "recompute_topology",
+];
+
+impl<'de> Deserialize<'de> for Event {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use crate::core::de::{fields, take_tag};
+        use serde::de::Error;
+
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Vehicle {
+            vehicle: u32,
+        }
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Fault {
+            vehicle: u32,
+            health: [f64; 6],
+            #[serde(default)]
+            bias: [f64; 6],
+            #[serde(default = "default_severity")]
+            severity: [f64; 6],
+        }
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Slots {
+            slots: Vec<[f64; 3]>,
+        }
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct NewCurrent {
+            current: CurrentParams,
+        }
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Nothing {}
+
+        let mut map = match serde_json::Value::deserialize(d)? {
+            serde_json::Value::Object(map) => map,
+            _ => {
+                return Err(D::Error::custom(format!(
+                    "an event is an object like {{\"kind\": \"comm_loss\", \"vehicle\": 2}}; kind is one of {}",
+                    EVENT_KINDS.join(", ")
+                )));
+            }
+        };
+        let kind = take_tag(&mut map, "kind", &EVENT_KINDS).map_err(D::Error::custom)?;
+        let event = match kind.as_str() {
+            "comm_loss" => fields::<Vehicle>(map).map(|f| Event::CommLoss { vehicle: f.vehicle }),
+            "comm_restore" => {
+                fields::<Vehicle>(map).map(|f| Event::CommRestore { vehicle: f.vehicle })
+            }
+            "clear_fault" => {
+                fields::<Vehicle>(map).map(|f| Event::ClearFault { vehicle: f.vehicle })
+            }
+            "actuator_fault" => fields::<Fault>(map).map(|f| Event::ActuatorFault {
+                vehicle: f.vehicle,
+                health: f.health,
+                bias: f.bias,
+                severity: f.severity,
+            }),
+            "formation_change" => {
+                fields::<Slots>(map).map(|f| Event::FormationChange { slots: f.slots })
+            }
+            "current" => fields::<NewCurrent>(map).map(|f| Event::Current { current: f.current }),
+            _ => fields::<Nothing>(map).map(|Nothing {}| Event::RecomputeTopology {}),
+        };
+        event.map_err(D::Error::custom)
+    }
 }
 
 impl Event {
@@ -436,30 +516,79 @@ impl Event {
                     }
                 }
             }
-            Event::FormationChange { slots } => {
-                if slots.is_empty() {
-                    return Err(SimError::invalid(
-                        format!("{field}.slots"),
-                        "a formation needs at least one slot",
-                    ));
-                }
-                if slots.len() > MAX_FOLLOWERS {
-                    return Err(SimError::invalid(
-                        format!("{field}.slots"),
-                        format!("at most {MAX_FOLLOWERS} slots"),
-                    ));
-                }
-                for (j, s) in slots.iter().enumerate() {
-                    for (c, x) in s.iter().enumerate() {
-                        check_finite(&format!("{field}.slots[{j}][{c}]"), *x)?;
-                    }
-                }
-            }
+            Event::FormationChange { slots } => validate_slots(&format!("{field}.slots"), slots)?,
             Event::Current { current } => current.validate(&format!("{field}.current"))?,
             _ => {}
         }
         Ok(())
     }
+}
+
+/// Checks a formation's slots (relative to the leader, m, NED); `field` names the list.
+pub fn validate_slots(field: &str, slots: &[[f64; 3]]) -> Result<(), SimError> {
+    if slots.is_empty() {
+        return Err(SimError::invalid(
+            field,
+            "a formation needs at least one slot",
+        ));
+    }
+    if slots.len() > MAX_FOLLOWERS {
+        return Err(SimError::invalid(
+            field,
+            format!("at most {MAX_FOLLOWERS} slots"),
+        ));
+    }
+    for (j, s) in slots.iter().enumerate() {
+        for (c, x) in s.iter().enumerate() {
+            check_finite(&format!("{field}[{j}][{c}]"), *x)?;
+        }
+    }
+    Ok(())
+}
+
+/// The step index at which an event at time `at` takes effect: the first sample boundary at or after it.
+pub fn step_for_time(at: f64, ts: f64) -> u64 {
+    // The tolerance makes `k·Ts` map back to k despite rounding (replays rely on it).
+    (at / ts - 1e-9).ceil().max(0.0) as u64
+}
+
+/// The sample at which an event given for simulated time `at` applies in a run of
+/// `total_steps` samples of `ts` s that has done `now` samples: the first sample boundary
+/// at or after `at`. Refused when `at` is not a time, is in the past, or falls at or after
+/// the end (the event could never apply); `field` names `at` in the error.
+pub fn event_sample(
+    field: &str,
+    at: f64,
+    ts: f64,
+    now: u64,
+    total_steps: u64,
+) -> Result<u64, SimError> {
+    if !(at.is_finite() && at >= 0.0) {
+        return Err(SimError::invalid(
+            field,
+            format!("must be a simulated time >= 0 s, got {at}"),
+        ));
+    }
+    let step = step_for_time(at, ts);
+    if step < now {
+        return Err(SimError::invalid(
+            field,
+            format!(
+                "{at} s is in the past (simulated time is {} s)",
+                now as f64 * ts
+            ),
+        ));
+    }
+    if step >= total_steps {
+        return Err(SimError::invalid(
+            field,
+            format!(
+                "{at} s is not before the end of the run at {} s, so the event could never apply",
+                total_steps as f64 * ts
+            ),
+        ));
+    }
+    Ok(step)
 }
 
 /// Errors unless `x` is finite.
@@ -495,6 +624,14 @@ impl Scenario {
     /// Number of control samples in the run.
     pub fn samples(&self) -> u64 {
         (self.duration_s / self.ts_s).round() as u64
+    }
+
+    /// Checks an event against this scenario (its followers); `field` names it in errors.
+    /// Scheduled and injected events alike go through here.
+    pub fn validate_event(&self, field: &str, event: &Event) -> Result<(), SimError> {
+        let ids: BTreeSet<u32> = self.followers.iter().map(|f| f.id).collect();
+        event.validate(field, &ids)?;
+        event.validate_sample_time(field, self.ts_s)
     }
 
     /// Validates every field; returns warnings for legal but doubtful settings.
@@ -555,9 +692,21 @@ impl Scenario {
         }
         let samples = self.duration_s / self.ts_s;
         if samples > MAX_SAMPLES as f64 {
+            // The field at fault: a sample time below the default is the one to raise if
+            // the duration fits at the default sample time.
+            let field = if self.ts_s < default_ts()
+                && self.duration_s / default_ts() <= MAX_SAMPLES as f64
+            {
+                "ts_s"
+            } else {
+                "duration_s"
+            };
             return Err(SimError::invalid(
-                "duration_s",
-                format!("{samples:.0} samples exceed the limit of {MAX_SAMPLES}"),
+                field,
+                format!(
+                    "duration_s / ts_s = {} s / {} s = {samples:.0} samples; a run has at most {MAX_SAMPLES}",
+                    self.duration_s, self.ts_s
+                ),
             ));
         }
         if samples < 1.0 {
@@ -574,6 +723,9 @@ impl Scenario {
             check_positive(&format!("tau_max[{k}]"), *t)?;
         }
         self.current.validate("current")?;
+        if self.current.enabled {
+            self.current.validate_sample_time("current.mu", self.ts_s)?;
+        }
         if let Some(ext) = &self.external_force {
             ext.validate("external_force")?;
         }
@@ -648,7 +800,6 @@ impl Scenario {
             let controller = f.controller.as_ref().unwrap_or(&self.controller);
             controller.validate_instance(f.rho0, f.tp_s, &format!("followers[{i}]"))?;
         }
-        self.current.validate_sample_time("current.mu", self.ts_s)?;
         if let TreeSpec::Explicit { parents } = &self.tree {
             validate_explicit_tree(parents, &ids)?;
         }
@@ -663,14 +814,10 @@ impl Scenario {
         self.observer.validate("observer")?;
         for (i, e) in self.events.iter().enumerate() {
             let field = format!("events[{i}]");
-            if !(e.at.is_finite() && e.at >= 0.0) {
-                return Err(SimError::invalid(
-                    format!("{field}.at"),
-                    "must be a time >= 0 s",
-                ));
-            }
-            e.event.validate(&field, &ids)?;
-            e.event.validate_sample_time(&field, self.ts_s)?;
+            // Scheduled before the run: only the time rule, not the end (a shortened copy
+            // of a scenario keeps its later events; they stay pending).
+            event_sample(&format!("{field}.at"), e.at, self.ts_s, 0, u64::MAX)?;
+            self.validate_event(&field, &e.event)?;
         }
         Ok(())
     }
@@ -732,6 +879,19 @@ fn validate_explicit_tree(
         }
     }
     Ok(())
+}
+
+/// One line per preset, for `auvswarm scenario` and `GET /v1/presets`.
+pub fn preset_description(name: &str) -> Option<&'static str> {
+    match name {
+        "paper" => Some(
+            "The paper's five AUVs (sec. 4.1): actuator faults from 10 s and 50 s, AUV-1 loses communication at 20 s, a new four-slot formation at 70 s; 100 s.",
+        ),
+        "paper-literal" => Some(
+            "The paper scenario with the printed gains, rho0 and trigger; expected to break its bounds.",
+        ),
+        _ => None,
+    }
 }
 
 /// Looks a preset up by name.
@@ -810,7 +970,11 @@ pub fn paper() -> Scenario {
         vehicle: VehicleParams::default(),
         nominal_scale: 0.7,
         tau_max: [300.0; 6],
-        current: CurrentParams::default(),
+        // The white-noise reading of sec. 4.1 (docs/table5.md): only it reaches Table 5's counts.
+        current: CurrentParams {
+            discretisation: CurrentDiscretisation::Continuous,
+            ..CurrentParams::default()
+        },
         external_force: None,
         leader: LeaderReference::default(),
         followers,
@@ -909,6 +1073,10 @@ mod tests {
     #[test]
     fn presets_validate_and_round_trip() {
         for name in PRESETS {
+            assert!(
+                preset_description(name).is_some(),
+                "{name} has no description"
+            );
             let s = preset(name).unwrap();
             s.validate().unwrap();
             let text = serde_json::to_string(&s).unwrap();

@@ -13,13 +13,13 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use uuid::Uuid;
 
-use super::{
-    AssignmentOutcome, COMMAND_QUEUE, Command, ControlAction, EVENT_BUFFER, EventLog,
-    InjectOutcome, MAX_STEPS_PER_CALL, Replay, RunMode, SessionError, SessionHandle, SessionInfo,
-    SessionState, TriggerLog, check_speed,
+use super::handle::{COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TriggerLog};
+use super::types::{
+    AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
+    SessionInfo, SessionState, check_followers,
 };
 use crate::core::error::SimError;
-use crate::core::scenario::{Event, ScheduledEvent};
+use crate::core::scenario::{Event, ScheduledEvent, event_sample, validate_slots};
 use crate::core::sim::{LogEntry, SimStatus, Simulation};
 
 /// Wall time between snapshot publications while running.
@@ -52,6 +52,29 @@ struct Actor {
     snapshot_tx: watch::Sender<Arc<crate::core::sim::Snapshot>>,
     events_tx: broadcast::Sender<Arc<crate::core::sim::LogEntry>>,
     triggers: Arc<Mutex<TriggerLog>>,
+    /// What drove a failed run, as far as the log tells (the last event applied before it).
+    failure_cause: Option<String>,
+}
+
+/// The numerical failure says what broke; the log says what changed last before it, which
+/// is what a client can act on (an event it injected, a scheduled fault).
+fn last_event_before_failure(log: &[crate::core::sim::LogEntry]) -> Option<String> {
+    let entry = log.iter().rev().find(|e| e.event.is_some())?;
+    let event = entry.event.as_ref()?;
+    let target = event
+        .vehicle()
+        .map(|v| format!(" on vehicle {v}"))
+        .unwrap_or_default();
+    let origin = if entry.injected {
+        "injected"
+    } else {
+        "from the scenario"
+    };
+    Some(format!(
+        "the last event applied before it: {}{target} at t = {} s ({origin})",
+        event.kind(),
+        entry.t
+    ))
 }
 
 pub(super) fn spawn(
@@ -77,6 +100,7 @@ pub(super) fn spawn(
         snapshot_tx: watch::channel(Arc::new(sim.snapshot())).0,
         events_tx: broadcast::channel(EVENT_BUFFER).0,
         triggers: Arc::new(Mutex::new(TriggerLog::default())),
+        failure_cause: None,
         sim,
     };
     actor.publish_info();
@@ -261,7 +285,8 @@ impl Actor {
     fn end(&mut self) {
         self.state = match self.sim.status() {
             SimStatus::Failed { reason } => {
-                tracing::warn!(session.id = %self.id, %reason, "session failed");
+                self.failure_cause = last_event_before_failure(self.sim.event_log());
+                tracing::warn!(session.id = %self.id, %reason, cause = self.failure_cause.as_deref().unwrap_or(""), "session failed");
                 SessionState::Failed
             }
             _ => SessionState::Finished,
@@ -310,7 +335,10 @@ impl Actor {
             progress: self.sim.step_index() as f64 / total.max(1) as f64,
             realtime_factor: rtf.or_else(|| self.info_tx.borrow().realtime_factor),
             failure_reason: match self.sim.status() {
-                SimStatus::Failed { reason } => Some(reason.clone()),
+                SimStatus::Failed { reason } => Some(match &self.failure_cause {
+                    Some(cause) => format!("{reason}; {cause}"),
+                    None => reason.clone(),
+                }),
                 _ => None,
             },
         };
@@ -335,6 +363,13 @@ impl Actor {
                 let _ = reply.send(Ok(s));
             }
             Command::Telemetry(q, reply) => {
+                if let Some(ids) = &q.vehicles {
+                    let fleet: Vec<u32> = self.sim.follower_ids().collect();
+                    if let Err(e) = check_followers("vehicles", &fleet, ids) {
+                        let _ = reply.send(Err(e));
+                        return;
+                    }
+                }
                 let ts = self.sim.sample_time();
                 let every = q.every as u64;
                 let rows = self
@@ -410,38 +445,31 @@ impl Actor {
     }
 
     fn inject(&mut self, event: Event, at: Option<f64>) -> Result<InjectOutcome, SessionError> {
+        // The event first, so a bad one is refused the same way in every session state.
+        self.sim.scenario().validate_event("event", &event)?;
         if matches!(self.state, SessionState::Finished | SessionState::Failed) {
             return Err(conflict(format!("the session has {}", self.state.as_str())));
         }
         let ts = self.sim.sample_time();
         let now = self.sim.step_index();
-        match at {
-            Some(at) if crate::core::sim::step_for_time(at, ts) > now || !at.is_finite() => {
-                let step = self.sim.schedule(Some(at), event)?;
-                Ok(InjectOutcome {
-                    step,
-                    at: step as f64 * ts,
-                    applied: Vec::new(),
-                })
-            }
-            Some(at) if at < self.sim.time() - 1e-9 => {
-                Err(SessionError::Invalid(SimError::invalid(
-                    "at",
-                    format!(
-                        "{at} s is in the past (simulated time is {} s)",
-                        self.sim.time()
-                    ),
-                )))
-            }
-            _ => {
-                let applied = self.apply_now(event)?;
-                Ok(InjectOutcome {
-                    step: now,
-                    at: now as f64 * ts,
-                    applied,
-                })
-            }
+        let step = match at {
+            None => now,
+            Some(at) => event_sample("at", at, ts, now, self.sim.total_steps())?,
+        };
+        if step > now {
+            self.sim.schedule(at, event)?;
+            return Ok(InjectOutcome {
+                step,
+                at: step as f64 * ts,
+                applied: Vec::new(),
+            });
         }
+        let applied = self.apply_now(event)?;
+        Ok(InjectOutcome {
+            step: now,
+            at: now as f64 * ts,
+            applied,
+        })
     }
 
     fn assignment(
@@ -449,15 +477,10 @@ impl Actor {
         slots: Vec<[f64; 3]>,
         apply: bool,
     ) -> Result<AssignmentOutcome, SessionError> {
-        let ids = self.sim.follower_ids().collect();
-        let event = Event::FormationChange { slots };
-        event.validate("slots", &ids)?;
-        let Event::FormationChange { slots } = &event else {
-            unreachable!("built above")
-        };
-        let assignment = self.sim.plan_assignment(slots)?;
+        validate_slots("slots", &slots)?;
+        let assignment = self.sim.plan_assignment(&slots)?;
         let applied = if apply {
-            self.apply_now(event)?;
+            self.apply_now(Event::FormationChange { slots })?;
             self.sim.reconfigurations().last().cloned()
         } else {
             None
@@ -470,6 +493,7 @@ impl Actor {
 
     fn control(&mut self, action: ControlAction) -> Result<(), SessionError> {
         use SessionState::*;
+        action.validate()?;
         let state = self.state;
         let ended = matches!(state, Finished | Failed);
         match action {
@@ -507,12 +531,6 @@ impl Actor {
                         state.as_str()
                     )));
                 }
-                if steps == 0 || steps > MAX_STEPS_PER_CALL {
-                    return Err(SessionError::Invalid(SimError::invalid(
-                        "steps",
-                        format!("must be 1..={MAX_STEPS_PER_CALL}; use run_until for longer runs"),
-                    )));
-                }
                 let start = Instant::now();
                 for _ in 0..steps {
                     if !self.step_once() {
@@ -548,7 +566,6 @@ impl Actor {
                 }
             }
             ControlAction::Speed { speed } => {
-                check_speed(speed)?;
                 if ended {
                     return Err(conflict(format!(
                         "speed: the session has {}",

@@ -241,3 +241,19 @@ fn the_summary_table_reports_settling_and_overshoot_per_phase() {
         }
     }
 }
+
+/// Issue 11 §6: `auvswarm scenario` lists every preset with the description `/v1/presets` has.
+#[test]
+fn scenario_command_lists_presets_with_their_descriptions() {
+    let o = bin().arg("scenario").output().expect("binary runs");
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    for name in auvswarm::core::scenario::PRESETS {
+        let description = auvswarm::core::scenario::preset_description(name).unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("{name} not listed in {text}"));
+        assert!(line.ends_with(description), "{line}");
+    }
+}

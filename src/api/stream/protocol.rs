@@ -208,14 +208,6 @@ pub fn parse_client_frame(text: &str) -> Result<ClientMessage, FrameError> {
         }
         "inject" => {
             let f: InjectFields = fields(&id, "inject", map)?;
-            if let Some(at) = f.at
-                && !(at.is_finite() && at >= 0.0)
-            {
-                return Err(FrameError::invalid(
-                    &id,
-                    format!("at: must be a finite, non-negative simulated time, got {at}"),
-                ));
-            }
             ClientFrame::Inject {
                 event: f.event,
                 at: f.at,
@@ -503,11 +495,14 @@ mod tests {
             "{}",
             e.message
         );
-        let e = parse(
-            json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": -1}),
-        )
-        .unwrap_err();
-        assert!(e.message.starts_with("at:"), "{}", e.message);
+        // The event's time is a core rule (scenario::event_sample): the frame decodes, the
+        // session refuses it with the same message as REST.
+        assert!(
+            parse(
+                json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": -1})
+            )
+            .is_ok()
+        );
         let e = parse(json!({"type": "control", "action": "fly"})).unwrap_err();
         assert!(
             e.message.contains("invalid `control` frame"),

@@ -8,14 +8,8 @@ use super::{LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulati
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, SlotAssignment, Tree, formation_error};
 use crate::core::math::Vector6;
-use crate::core::scenario::{Event, ScheduledEvent};
+use crate::core::scenario::{Event, ScheduledEvent, event_sample};
 use crate::core::vehicle::actuator::ActuatorFault;
-
-/// The step index at which an event at time `at` takes effect: the first sample boundary at or after it.
-pub fn step_for_time(at: f64, ts: f64) -> u64 {
-    // The tolerance makes `k·Ts` map back to k despite rounding (replays rely on it).
-    (at / ts - 1e-9).ceil().max(0.0) as u64
-}
 
 impl Simulation {
     /// Events scheduled but not yet applied, in the order they will apply.
@@ -31,27 +25,10 @@ impl Simulation {
 
     /// Schedules an event at `at` (None = the next sample); returns the sample it applies at.
     pub fn schedule(&mut self, at: Option<f64>, event: Event) -> Result<u64, SimError> {
-        let ids = self.index_of.keys().copied().collect();
-        event.validate("event", &ids)?;
-        event.validate_sample_time("event", self.ts)?;
+        self.scenario.validate_event("event", &event)?;
         let step = match at {
             None => self.step,
-            Some(at) => {
-                if !at.is_finite() {
-                    return Err(SimError::invalid("at", format!("must be finite, got {at}")));
-                }
-                let s = step_for_time(at, self.ts);
-                if s < self.step {
-                    return Err(SimError::invalid(
-                        "at",
-                        format!(
-                            "{at} s is in the past (simulated time is {} s)",
-                            self.time()
-                        ),
-                    ));
-                }
-                s
-            }
+            Some(at) => event_sample("at", at, self.ts, self.step, self.total_steps)?,
         };
         self.pending.insert((step, self.next_seq), (event, true));
         self.next_seq += 1;
@@ -197,9 +174,7 @@ impl Simulation {
         if self.is_done() {
             return Err(SimError::invalid("event", "the run has ended"));
         }
-        let ids = self.index_of.keys().copied().collect();
-        event.validate("event", &ids)?;
-        event.validate_sample_time("event", self.ts)?;
+        self.scenario.validate_event("event", &event)?;
         let k = self.step;
         let t = self.time();
         let before = self.log.len();
