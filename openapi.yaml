@@ -1820,7 +1820,8 @@ components:
         t: { type: number }
         cause:
           type: string
-          description: "`initial`, `comm_loss`, `comm_restore`, `formation_change` or `recompute`."
+          enum: [initial, comm_loss, comm_restore, formation_change, recompute]
+          description: Why the tree changed.
         vehicle: { type: integer, minimum: 0 }
         parent: { $ref: "#/components/schemas/IdMap" }
         tree_cost: { type: number }
@@ -1880,19 +1881,29 @@ components:
     VehicleSnapshot:
       type: object
       additionalProperties: false
-      required: [id, eta, v, tau, error, lower, upper, parent, comm, slot, triggered, faulted]
+      required: [id, eta, v, tau, saturated, error, lower, upper, bound_violation, parent, comm, slot, triggered, faulted]
       properties:
         id: { type: integer, minimum: 0 }
         eta: { description: "Pose η: x, y, z (m, NED), φ, θ, ψ (rad).", $ref: "#/components/schemas/Vec6" }
         v: { description: "Body velocity ν: u, v, w (m/s), p, q, r (rad/s).", $ref: "#/components/schemas/Vec6" }
         tau: { description: "Actuator output, N and N·m, body frame.", $ref: "#/components/schemas/Vec6" }
+        saturated:
+          description: "Channels whose held command is at or past its limit, |τ_cmd| ≥ τ_max (the definition the summary's saturated_fraction and recordings use)."
+          type: array
+          items: { type: boolean }
+          minItems: 6
+          maxItems: 6
         error:
           description: Formation error z₁; null while out of formation.
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
         lower:
+          description: Lower performance bound the error was checked against at the last sample (on a violation, the one crossed); null while out of formation.
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
         upper:
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        bound_violation:
+          description: The error was outside `(lower, upper)` at the last sample.
+          type: boolean
         parent:
           description: Parent id (0 = leader); null when out of the tree.
           type: [integer, "null"]
@@ -1946,7 +1957,7 @@ components:
     TelemetryRow:
       type: object
       additionalProperties: false
-      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
+      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
       properties:
         t: { type: number }
         vehicle: { type: integer, minimum: 0 }
@@ -1956,9 +1967,14 @@ components:
         dl_true: { $ref: "#/components/schemas/Vec6" }
         dl_hat: { $ref: "#/components/schemas/Vec6" }
         z1: { $ref: "#/components/schemas/Vec6" }
-        rho: { $ref: "#/components/schemas/Vec6" }
-        lower: { $ref: "#/components/schemas/Vec6" }
-        upper: { $ref: "#/components/schemas/Vec6" }
+        rho:
+          description: "Performance function ρ that z₁ was checked against at this sample: on a violating row the bound that was crossed (a restarted bound shows from the next row)."
+          $ref: "#/components/schemas/Vec6"
+        lower: { description: "Lower bound −c_l ρ of the same check.", $ref: "#/components/schemas/Vec6" }
+        upper: { description: "Upper bound c_u ρ of the same check.", $ref: "#/components/schemas/Vec6" }
+        bound_violation:
+          description: z₁ was outside `(lower, upper)` at this sample.
+          type: boolean
         s: { $ref: "#/components/schemas/Vec6" }
         u: { $ref: "#/components/schemas/Vec6" }
         tau_cmd: { $ref: "#/components/schemas/Vec6" }
@@ -1975,31 +1991,70 @@ components:
         telemetry:
           type: array
           items: { $ref: "#/components/schemas/TelemetryRow" }
+    Outcome:
+      description: "The verdict on a follower or a run, for sweeps to count: `held` (no bound violation, every phase settled), `violated` (the error left its bound), `unsettled` (no violation, but a phase ended outside the ρ∞ band), `failed` (the run stopped on a numerical failure, of this follower for a follower's verdict; with the reason)."
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [verdict]
+          properties:
+            verdict: { type: string, enum: [held, violated, unsettled] }
+        - type: object
+          additionalProperties: false
+          required: [verdict, reason]
+          properties:
+            verdict: { const: failed }
+            reason: { type: string }
+    UnsettledReason:
+      description: "Why a phase ended with the error outside the ρ∞ band: the follower left the formation (`left_formation`), a reconfiguration restarted it (`reconfigured`), the run ended (`run_ended`), failed (`run_failed`) or goes on (`in_progress`); null when it settled."
+      anyOf:
+        - type: string
+          enum: [left_formation, reconfigured, run_ended, run_failed, in_progress]
+        - type: "null"
     PhaseSummary:
+      description: One formation phase of a follower, from a restart of its performance function to the next, to its leaving the formation, or to the end.
       type: object
       additionalProperties: false
-      required: [start_s, end_s, settling_time_s, overshoot_percent]
+      required: [start_s, end_s, settling_time_s, unsettled_reason, overshoot_percent]
       properties:
         start_s: { $ref: "#/components/schemas/Num" }
         end_s: { $ref: "#/components/schemas/Num" }
-        settling_time_s: { $ref: "#/components/schemas/Num" }
+        settling_time_s:
+          description: Time from the start until every channel stayed inside the ρ∞ band, s; null if the phase ended with a channel outside.
+          $ref: "#/components/schemas/Num"
+        unsettled_reason: { $ref: "#/components/schemas/UnsettledReason" }
         overshoot_percent: { $ref: "#/components/schemas/Num" }
     FollowerSummary:
       type: object
       additionalProperties: false
-      required: [id, active_until_s, bound_violations, max_abs_error_last_10s, settling_time_s, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
+      required: [id, active_until_s, bound_exits, samples_outside_bound, max_abs_error_last_10s, settling_time_s, unsettled_reason, outcome, phases, max_abs_tau, saturated_fraction, triggers, trigger_ratio, min_inter_event_s, max_inter_event_s, observer_rms_error, disturbance_rms]
       properties:
         id: { type: integer, minimum: 0 }
-        active_until_s: { $ref: "#/components/schemas/Num" }
-        bound_violations: { type: integer, minimum: 0 }
+        active_until_s:
+          description: First time the follower left the formation (comm loss, or no slot after a formation change), s; null if it never left.
+          $ref: "#/components/schemas/Num"
+        bound_exits:
+          description: Times the error left its bound (a sample outside after one inside); the PPFNTSMC restarts its bound at each exit, so there every sample outside is one.
+          type: integer
+          minimum: 0
+        samples_outside_bound:
+          description: Samples in formation at which the error was outside the bound it was checked against.
+          type: integer
+          minimum: 0
         max_abs_error_last_10s:
           anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
-        settling_time_s: { $ref: "#/components/schemas/Num" }
+        settling_time_s:
+          description: The final phase's settling time, s (null if it ended unsettled).
+          $ref: "#/components/schemas/Num"
+        unsettled_reason: { $ref: "#/components/schemas/UnsettledReason" }
+        outcome: { $ref: "#/components/schemas/Outcome" }
         phases:
           type: array
           items: { $ref: "#/components/schemas/PhaseSummary" }
         max_abs_tau: { $ref: "#/components/schemas/Vec6" }
-        saturated_fraction: { $ref: "#/components/schemas/Vec6" }
+        saturated_fraction:
+          description: "Fraction of samples in formation at which each channel was saturated: the held command at or past its limit, |τ_cmd| ≥ τ_max."
+          $ref: "#/components/schemas/Vec6"
         triggers:
           type: array
           items: { type: integer, minimum: 0 }
@@ -2019,7 +2074,7 @@ components:
     Summary:
       type: object
       additionalProperties: false
-      required: [scenario, controller, seed, duration_s, samples, wall_time_s, status, followers, reconfigurations]
+      required: [scenario, controller, seed, duration_s, samples, wall_time_s, status, outcome, followers, reconfigurations]
       properties:
         scenario: { type: string }
         controller: { type: string }
@@ -2028,6 +2083,7 @@ components:
         samples: { type: integer, minimum: 0 }
         wall_time_s: { $ref: "#/components/schemas/Num" }
         status: { $ref: "#/components/schemas/SimStatus" }
+        outcome: { $ref: "#/components/schemas/Outcome" }
         followers:
           type: array
           items: { $ref: "#/components/schemas/FollowerSummary" }

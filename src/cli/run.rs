@@ -58,13 +58,13 @@ pub fn controller_by_name(name: &str) -> anyhow::Result<ControllerConfig> {
     })
 }
 
-/// Runs a scenario to the end with an optional progress bar; returns the simulation and the wall time of the stepping alone.
-pub fn simulate(
-    scenario: Scenario,
-    seed: Option<u64>,
-    quiet: bool,
-) -> anyhow::Result<(Simulation, f64)> {
-    let mut sim = Simulation::new(scenario, seed).map_err(|e| anyhow::anyhow!("scenario: {e}"))?;
+/// Validates a scenario and sets its run up (the seed overrides the scenario's).
+pub fn prepare(scenario: Scenario, seed: Option<u64>) -> anyhow::Result<Simulation> {
+    Simulation::new(scenario, seed).map_err(|e| anyhow::anyhow!("scenario: {e}"))
+}
+
+/// Runs a simulation to the end with an optional progress bar; returns it and the wall time of the stepping alone.
+pub fn simulate(mut sim: Simulation, quiet: bool) -> (Simulation, f64) {
     let total = sim.total_steps();
     let bar = if quiet {
         indicatif::ProgressBar::hidden()
@@ -97,7 +97,7 @@ pub fn simulate(
         }
     }
     bar.finish_and_clear();
-    Ok((sim, wall))
+    (sim, wall)
 }
 
 /// `auvswarm run`: returns the process exit status.
@@ -106,15 +106,13 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
     if let Some(name) = &opts.controller {
         scenario.controller = controller_by_name(name)?;
     }
-    for w in scenario
-        .validate()
-        .map_err(|e| anyhow::anyhow!("scenario: {e}"))?
-    {
+    let sim = prepare(scenario.clone(), opts.seed)?;
+    for w in sim.warnings() {
         eprintln!("warning: {}: {}", w.field, w.message);
     }
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
-    let (sim, wall) = simulate(scenario.clone(), opts.seed, opts.quiet)?;
+    let (sim, wall) = simulate(sim, opts.quiet);
     let mut summary = sim.summary();
     summary.wall_time_s = Some(wall);
     write_outputs(&opts.out, &sim, &summary)?;
@@ -129,7 +127,7 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
         };
         let mut alt = scenario.clone();
         alt.controller = controller_by_name(other)?;
-        let (alt_sim, alt_wall) = simulate(alt, opts.seed, opts.quiet)?;
+        let (alt_sim, alt_wall) = simulate(prepare(alt, opts.seed)?, opts.quiet);
         let mut alt_summary = alt_sim.summary();
         alt_summary.wall_time_s = Some(alt_wall);
         let dir = opts.out.join(other);
@@ -183,7 +181,7 @@ pub fn telemetry_header() -> String {
     for k in 1..=6 {
         let _ = write!(h, ",trig_{k}");
     }
-    h.push_str(",parent,active,vc_n,vc_e,vc_d");
+    h.push_str(",parent,active,vc_n,vc_e,vc_d,bound_violation");
     h
 }
 
@@ -227,6 +225,7 @@ pub fn write_telemetry_csv<'a>(
         for x in r.vc {
             num(&mut line, x);
         }
+        let _ = write!(line, ",{}", r.bound_violation as u8);
         writeln!(w, "{line}")?;
     }
     Ok(())
@@ -254,38 +253,61 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
         wall,
         s.samples as f64 * ts / wall
     );
-    let _ = writeln!(out, "status: {:?}", s.status);
     let _ = writeln!(
         out,
-        "{:>3} {:>8} {:>6} {:>9} {:>9} {:>7}  {:<41} {:<29}",
+        "status: {:?} | outcome: {}",
+        s.status,
+        s.outcome.verdict()
+    );
+    let _ = writeln!(
+        out,
+        "{:>3} {:<9} {:>8} {:>6} {:>8} {:>7}  {:<41} {:<29}",
         "id",
+        "outcome",
         "lost_at",
-        "viol",
-        "settle_s",
-        "overshoot",
+        "exits",
+        "outside",
         "sat%",
         "max|z1| last window",
         "trigger ratio"
     );
     for f in &s.followers {
-        let overshoot = f
-            .phases
-            .iter()
-            .map(|p| p.overshoot_percent)
-            .fold(0.0, f64::max);
         let sat = f.saturated_fraction.iter().cloned().fold(0.0, f64::max) * 100.0;
         let _ = writeln!(
             out,
-            "{:>3} {:>8} {:>6} {:>9} {:>8.1}% {:>6.1}%  {:<41} {:<29}",
+            "{:>3} {:<9} {:>8} {:>6} {:>8} {:>6.1}%  {:<41} {:<29}",
             f.id,
+            f.outcome.verdict(),
             f.active_until_s.map_or("-".into(), |t| format!("{t:.2}")),
-            f.bound_violations,
-            f.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
-            overshoot,
+            f.bound_exits,
+            f.samples_outside_bound,
             sat,
             f.max_abs_error_last_10s.map_or("-".into(), |m| fmt6(&m, 4)),
             fmt6(&f.trigger_ratio, 2),
         );
+    }
+    let _ = writeln!(
+        out,
+        "formation phases (settling into the follower's rho_inf band; overshoot past zero relative to the error at the phase start):"
+    );
+    let _ = writeln!(
+        out,
+        "{:>3} {:>8} {:>8} {:>9} {:>9}  unsettled",
+        "id", "start_s", "end_s", "settle_s", "overshoot"
+    );
+    for f in &s.followers {
+        for ph in &f.phases {
+            let line = format!(
+                "{:>3} {:>8.2} {:>8.2} {:>9} {:>8.1}%  {}",
+                f.id,
+                ph.start_s,
+                ph.end_s,
+                ph.settling_time_s.map_or("-".into(), |t| format!("{t:.2}")),
+                ph.overshoot_percent,
+                ph.unsettled_reason.map_or("", |r| r.as_str()),
+            );
+            let _ = writeln!(out, "{}", line.trim_end());
+        }
     }
     for r in &s.reconfigurations {
         let parents: Vec<String> = r.parent.iter().map(|(c, p)| format!("{p}→{c}")).collect();
@@ -313,8 +335,10 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
 pub fn scenario_command(name: Option<&str>) -> i32 {
     match name {
         None => {
+            let width = scenario::PRESETS.iter().map(|p| p.len()).max().unwrap_or(0);
             for p in scenario::PRESETS {
-                println!("{p}");
+                let description = scenario::preset_description(p).unwrap_or("");
+                println!("{p:width$}  {description}");
             }
             0
         }

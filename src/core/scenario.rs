@@ -2,6 +2,9 @@
 //! built-in presets (`paper`, `paper-literal`; MODEL §6, §9).
 //!
 //! Every choice the paper leaves open is a field here (see `docs/deviations.md`).
+//!
+//! Longer than 600 lines on purpose: each field's type, default, range check and preset value
+//! sit in this one file, so a new scenario field is added (and reviewed) in one place.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -9,12 +12,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
+use crate::core::formation::{self, InitialFormation, InitialMember};
 use crate::core::math::Vector6;
 use crate::core::observer::EsoParams;
 use crate::core::vehicle::ExternalForce;
 use crate::core::vehicle::actuator::ActuatorFault;
-use crate::core::vehicle::current::CurrentParams;
+use crate::core::vehicle::current::{CurrentDiscretisation, CurrentParams};
 use crate::core::vehicle::params::VehicleParams;
+
+pub use crate::core::formation::CostMetric;
 
 /// Names of the built-in presets, in the order `auvswarm scenario` lists them.
 pub const PRESETS: &[&str] = &["paper", "paper-literal"];
@@ -223,17 +229,6 @@ fn id_keyed_map<'de, D: serde::Deserializer<'de>>(d: D) -> Result<BTreeMap<u32, 
             })
         })
         .collect()
-}
-
-/// Distances used by Prim and Hungarian at a reconfiguration (MODEL §6).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CostMetric {
-    /// The desired geometry (slot offsets), as the paper's matrices.
-    #[default]
-    Slots,
-    /// The vehicles' current measured positions.
-    Measured,
 }
 
 /// What a follower does while out of communication (MODEL §6 [choice]).
@@ -477,6 +472,17 @@ impl Event {
         }
     }
 
+    /// Checks what depends on the control sample `ts`, s: a new current must keep its discrete
+    /// recursion stable (`mu Ts < 2`); `field` names the event in errors.
+    pub fn validate_sample_time(&self, field: &str, ts: f64) -> Result<(), SimError> {
+        match self {
+            Event::Current { current } => {
+                current.validate_sample_time(&format!("{field}.current.mu"), ts)
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// Checks the event against the scenario's followers; `field` names it in errors.
     pub fn validate(&self, field: &str, follower_ids: &BTreeSet<u32>) -> Result<(), SimError> {
         if let Some(v) = self.vehicle()
@@ -579,6 +585,12 @@ fn check_slot_place<'a>(
     Ok(())
 }
 
+/// The step index at which an event at time `at` takes effect: the first sample boundary at or after it.
+pub fn step_for_time(at: f64, ts: f64) -> u64 {
+    // The tolerance makes `k·Ts` map back to k despite rounding (replays rely on it).
+    (at / ts - 1e-9).ceil().max(0.0) as u64
+}
+
 /// The sample at which an event given for simulated time `at` applies in a run of
 /// `total_steps` samples of `ts` s that has done `now` samples: the first sample boundary
 /// at or after `at`. Refused when `at` is not a time, is in the past, or falls at or after
@@ -596,7 +608,7 @@ pub fn event_sample(
             format!("must be a simulated time >= 0 s, got {at}"),
         ));
     }
-    let step = crate::core::sim::step_for_time(at, ts);
+    let step = step_for_time(at, ts);
     if step < now {
         return Err(SimError::invalid(
             field,
@@ -658,17 +670,60 @@ impl Scenario {
     pub fn validate_event(&self, field: &str, event: &Event) -> Result<(), SimError> {
         let ids: BTreeSet<u32> = self.followers.iter().map(|f| f.id).collect();
         event.validate(field, &ids)?;
-        if let Event::Current { current } = event
-            && current.enabled
-        {
-            current.validate_sample_time(&format!("{field}.current.mu"), self.ts_s)?;
-        }
-        Ok(())
+        event.validate_sample_time(field, self.ts_s)
     }
 
     /// Validates every field; returns warnings for legal but doubtful settings.
     pub fn validate(&self) -> Result<Vec<Warning>, SimError> {
+        self.check().map(|c| c.warnings)
+    }
+
+    /// Validates every field and builds the initial formation once, for the engine to start
+    /// from (so Prim over the initial geometry runs once per run).
+    pub fn check(&self) -> Result<Checked, SimError> {
+        self.check_fields()?;
+        let formation = self.initial_formation()?;
         let mut warnings = Vec::new();
+        // MODEL §4 feasibility rule: the funnel must start comfortably wider than the error.
+        for (i, (f, z)) in self.followers.iter().zip(&formation.errors).enumerate() {
+            let max_err = z.amax();
+            if f.rho0 < 1.4 * max_err {
+                warnings.push(Warning {
+                    field: format!("followers[{i}].rho0"),
+                    message: format!(
+                        "rho0 = {} is below 1.4 × max|z1(0)| = {:.2}: the bound may close faster than the vehicle can follow",
+                        f.rho0,
+                        1.4 * max_err
+                    ),
+                });
+            }
+        }
+        Ok(Checked {
+            warnings,
+            formation,
+        })
+    }
+
+    /// The initial tree and the initial errors z₁(0) under it.
+    pub fn initial_formation(&self) -> Result<InitialFormation, SimError> {
+        let (eta_d, _, _) = self.leader.evaluate(0.0);
+        let members: Vec<InitialMember> = self
+            .followers
+            .iter()
+            .map(|f| InitialMember {
+                id: f.id,
+                eta: Vector6::from(f.initial.eta),
+                slot: f.slot,
+            })
+            .collect();
+        let explicit = match &self.tree {
+            TreeSpec::Prim => None,
+            TreeSpec::Explicit { parents } => Some(parents),
+        };
+        formation::initial_formation(self.reconfiguration.metric, &eta_d, &members, explicit)
+    }
+
+    fn check_fields(&self) -> Result<(), SimError> {
         check_positive("duration_s", self.duration_s)?;
         check_positive("ts_s", self.ts_s)?;
         if self.n_sub == 0 || self.n_sub > 1000 {
@@ -798,6 +853,11 @@ impl Scenario {
                 c.validate(&format!("{field}.controller"))?;
             }
         }
+        self.controller.validate("controller")?;
+        for (i, f) in self.followers.iter().enumerate() {
+            let controller = f.controller.as_ref().unwrap_or(&self.controller);
+            controller.validate_instance(f.rho0, f.tp_s, &format!("followers[{i}]"))?;
+        }
         if let TreeSpec::Explicit { parents } = &self.tree {
             validate_explicit_tree(parents, &ids)?;
         }
@@ -809,7 +869,6 @@ impl Scenario {
             self.telemetry.observer_settle_s,
         )?;
         check_finite("telemetry.final_window_s", self.telemetry.final_window_s)?;
-        self.controller.validate("controller")?;
         self.observer.validate("observer")?;
         for (i, e) in self.events.iter().enumerate() {
             let field = format!("events[{i}]");
@@ -818,24 +877,17 @@ impl Scenario {
             event_sample(&format!("{field}.at"), e.at, self.ts_s, 0, u64::MAX)?;
             self.validate_event(&field, &e.event)?;
         }
-        // MODEL §4 feasibility rule: the funnel must start comfortably wider than the error.
-        if let Ok(z1) = crate::core::sim::initial_errors(self) {
-            for (i, (f, z)) in self.followers.iter().zip(z1.iter()).enumerate() {
-                let max_err = z.amax();
-                if f.rho0 < 1.4 * max_err {
-                    warnings.push(Warning {
-                        field: format!("followers[{i}].rho0"),
-                        message: format!(
-                            "rho0 = {} is below 1.4 × max|z1(0)| = {:.2}: the bound may close faster than the vehicle can follow",
-                            f.rho0,
-                            1.4 * max_err
-                        ),
-                    });
-                }
-            }
-        }
-        Ok(warnings)
+        Ok(())
     }
+}
+
+/// A scenario that passed validation, with what validation had to compute anyway.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checked {
+    /// Legal but doubtful settings.
+    pub warnings: Vec<Warning>,
+    /// The initial tree and errors.
+    pub formation: InitialFormation,
 }
 
 fn validate_explicit_tree(
@@ -885,6 +937,19 @@ fn validate_explicit_tree(
         }
     }
     Ok(())
+}
+
+/// One line per preset, for `auvswarm scenario` and `GET /v1/presets`.
+pub fn preset_description(name: &str) -> Option<&'static str> {
+    match name {
+        "paper" => Some(
+            "The paper's five AUVs (sec. 4.1): actuator faults from 10 s and 50 s, AUV-1 loses communication at 20 s, a new four-slot formation at 70 s; 100 s.",
+        ),
+        "paper-literal" => Some(
+            "The paper scenario with the printed gains, rho0 and trigger; expected to break its bounds.",
+        ),
+        _ => None,
+    }
 }
 
 /// Looks a preset up by name.
@@ -963,7 +1028,11 @@ pub fn paper() -> Scenario {
         vehicle: VehicleParams::default(),
         nominal_scale: 0.7,
         tau_max: [300.0; 6],
-        current: CurrentParams::default(),
+        // The white-noise reading of sec. 4.1 (docs/table5.md): only it reaches Table 5's counts.
+        current: CurrentParams {
+            discretisation: CurrentDiscretisation::Continuous,
+            ..CurrentParams::default()
+        },
         external_force: None,
         leader: LeaderReference::default(),
         followers,
@@ -1062,6 +1131,10 @@ mod tests {
     #[test]
     fn presets_validate_and_round_trip() {
         for name in PRESETS {
+            assert!(
+                preset_description(name).is_some(),
+                "{name} has no description"
+            );
             let s = preset(name).unwrap();
             s.validate().unwrap();
             let text = serde_json::to_string(&s).unwrap();

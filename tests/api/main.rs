@@ -12,6 +12,7 @@ mod foxglove;
 mod hardening;
 mod input;
 mod ops;
+mod readme;
 mod recording;
 mod replay;
 mod sessions;

@@ -58,6 +58,7 @@ fn open_loop_scenario_writes_the_telemetry_columns_of_issue_3() {
         "vc_n",
         "vc_e",
         "vc_d",
+        "bound_violation",
     ] {
         assert!(header.contains(&col), "missing column {col}");
     }
@@ -121,7 +122,8 @@ fn summary_json_has_the_documented_names() {
     for key in [
         "id",
         "active_until_s",
-        "bound_violations",
+        "bound_exits",
+        "samples_outside_bound",
         "max_abs_error_last_10s",
         "settling_time_s",
         "max_abs_tau",
@@ -198,4 +200,60 @@ fn bad_scenarios_fail_with_a_message_naming_the_field() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("neither a preset"));
+}
+
+#[test]
+fn the_summary_table_reports_settling_and_overshoot_per_phase() {
+    // Follower 2 has three phases (0 s, the comm loss at 20 s, the formation change at 70 s);
+    // the table must not show the last phase's settling beside the worst phase's overshoot.
+    let mut s = auvswarm::core::scenario::paper();
+    s.duration_s = 25.0;
+    s.telemetry.every = 100;
+    let mut sim = auvswarm::core::sim::Simulation::new(s, None).unwrap();
+    sim.run_to_end();
+    let summary = sim.summary();
+    let table = auvswarm::cli::run::summary_table(&summary, sim.sample_time());
+    let header = table
+        .lines()
+        .position(|l| l.contains("start_s") && l.contains("settle_s") && l.contains("overshoot"))
+        .unwrap_or_else(|| panic!("no per-phase section:\n{table}"));
+    let rows: Vec<Vec<&str>> = table
+        .lines()
+        .skip(header + 1)
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    for f in &summary.followers {
+        for ph in &f.phases {
+            let settle = ph
+                .settling_time_s
+                .map_or("-".to_string(), |t| format!("{t:.2}"));
+            let overshoot = format!("{:.1}%", ph.overshoot_percent);
+            let start = format!("{:.2}", ph.start_s);
+            assert!(
+                rows.iter().any(|r| r.len() >= 5
+                    && r[0] == f.id.to_string()
+                    && r[1] == start
+                    && r[3] == settle
+                    && r[4] == overshoot),
+                "follower {} phase at {start}: settle {settle}, overshoot {overshoot} not in\n{table}",
+                f.id
+            );
+        }
+    }
+}
+
+/// Issue 11 §6: `auvswarm scenario` lists every preset with the description `/v1/presets` has.
+#[test]
+fn scenario_command_lists_presets_with_their_descriptions() {
+    let o = bin().arg("scenario").output().expect("binary runs");
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    for name in auvswarm::core::scenario::PRESETS {
+        let description = auvswarm::core::scenario::preset_description(name).unwrap();
+        let line = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("{name} not listed in {text}"));
+        assert!(line.ends_with(description), "{line}");
+    }
 }

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
 use auvswarm::core::scenario::{self, Scenario};
-use auvswarm::core::sim::{SimStatus, Simulation, Summary, TelemetryRow};
+use auvswarm::core::sim::{ReconfigurationCause, SimStatus, Simulation, Summary, TelemetryRow};
 
 pub(crate) struct Run {
     pub(crate) summary: Summary,
@@ -59,7 +59,7 @@ fn reconfigurations_match_the_paper() {
     let rs = &paper().summary.reconfigurations;
     let loss = rs
         .iter()
-        .find(|r| r.cause == "comm_loss")
+        .find(|r| r.cause == ReconfigurationCause::CommLoss)
         .expect("comm loss reconfiguration");
     assert!((loss.t - 20.0).abs() < 1e-9);
     assert_eq!(loss.vehicle, Some(1));
@@ -70,7 +70,7 @@ fn reconfigurations_match_the_paper() {
     assert!((loss.tree_cost - 19.0).abs() < 1e-9, "{}", loss.tree_cost);
     let change = rs
         .iter()
-        .find(|r| r.cause == "formation_change")
+        .find(|r| r.cause == ReconfigurationCause::FormationChange)
         .expect("formation change");
     assert!((change.t - 70.0).abs() < 1e-9);
     assert_eq!(
@@ -88,7 +88,8 @@ fn reconfigurations_match_the_paper() {
 #[test]
 fn no_active_follower_ever_leaves_its_bound() {
     for f in &paper().summary.followers {
-        assert_eq!(f.bound_violations, 0, "follower {}", f.id);
+        assert_eq!(f.bound_exits, 0, "follower {}", f.id);
+        assert_eq!(f.samples_outside_bound, 0, "follower {}", f.id);
     }
     // Cross-check against the telemetry itself: every active sample inside (-cl ρ, cu ρ).
     for r in &paper().telemetry {
@@ -192,7 +193,7 @@ fn saturation_while_converging_not_in_steady_state() {
 
 #[test]
 fn event_triggering_saves_updates() {
-    // Issue 4: trigger ratio <= 0.6 on every channel (paper Table 5: 0.23-0.54).
+    // Issue 4: trigger ratio <= 0.6 on every channel (paper Table 5: 0.176-0.548).
     for f in &paper().summary.followers {
         for (k, ratio) in f.trigger_ratio.iter().enumerate() {
             assert!(
@@ -269,7 +270,7 @@ fn different_seeds_change_the_current() {
 fn paper_literal_reports_its_broken_bounds() {
     // MODEL §9: the printed gains break the bounds; the run must say so, never panic or NaN.
     let r = run(scenario::preset("paper-literal").unwrap());
-    let violations: u64 = r.summary.followers.iter().map(|f| f.bound_violations).sum();
+    let violations: u64 = r.summary.followers.iter().map(|f| f.bound_exits).sum();
     match &r.summary.status {
         SimStatus::Finished => assert!(violations > 0, "paper-literal kept every bound"),
         SimStatus::Failed { reason } => assert!(!reason.is_empty()),

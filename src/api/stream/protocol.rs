@@ -493,8 +493,15 @@ mod tests {
             "{}",
             e.message
         );
-        // An `at` out of range is the session's to refuse (the core's one rule for event
-        // times), so it parses here; tests/api/input.rs holds the socket's answer to it.
+        // The event's time is a core rule (scenario::event_sample): the frame decodes, the
+        // session refuses it with the same message as REST.
+        assert!(
+            parse(
+                json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": -1})
+            )
+            .is_ok()
+        );
+        // A non-numeric `at` is the frame's to refuse, with the field named.
         let e = parse(
             json!({"type": "inject", "event": {"kind": "comm_loss", "vehicle": 1}, "at": "soon"}),
         )
