@@ -1,0 +1,213 @@
+//! The built-in presets (`paper`, `paper-literal`; MODEL §6, §9) and the generated swarm.
+
+use std::collections::BTreeMap;
+
+use crate::core::control::ControllerConfig;
+use crate::core::observer::EsoParams;
+use crate::core::vehicle::actuator::ActuatorFault;
+use crate::core::vehicle::current::{CurrentDiscretisation, CurrentParams};
+use crate::core::vehicle::params::VehicleParams;
+
+use super::{
+    Event, FollowerSpec, InitialState, LeaderReference, ReconfigurationParams, Scenario,
+    ScheduledEvent, TelemetryParams, TreeSpec,
+};
+
+/// Names of the built-in presets, in the order `auvswarm scenario` lists them.
+pub const PRESETS: &[&str] = &["paper", "paper-literal"];
+
+/// One line per preset, for `auvswarm scenario` and `GET /v1/presets`.
+pub fn preset_description(name: &str) -> Option<&'static str> {
+    match name {
+        "paper" => Some(
+            "The paper's five AUVs (sec. 4.1): actuator faults from 10 s and 50 s, AUV-1 loses communication at 20 s, a new four-slot formation at 70 s; 100 s.",
+        ),
+        "paper-literal" => Some(
+            "The paper scenario with the printed gains, rho0 and trigger; expected to break its bounds.",
+        ),
+        _ => None,
+    }
+}
+
+/// Looks a preset up by name.
+pub fn preset(name: &str) -> Option<Scenario> {
+    match name {
+        "paper" => Some(paper()),
+        "paper-literal" => Some(paper_literal()),
+        _ => None,
+    }
+}
+
+/// The paper's scenario (sec. 4.1, MODEL §6) with every [choice] and [deviation] of MODEL.md.
+pub fn paper() -> Scenario {
+    let xs = [10.0, 1.0, 0.0, 1.0, 6.0];
+    let ys = [8.0, 5.0, 2.0, 1.0, 2.0];
+    let zs = [7.0, 5.0, 2.0, 5.0, 5.0];
+    let angles = [0.1, 0.0, 0.005, 0.01, 0.005];
+    let us = [0.1, 0.2, 0.1, 0.2, 0.2];
+    let vs = [0.1, 0.3, 0.3, 0.1, 0.1];
+    let ws = [0.1, 0.0, 0.2, 0.2, 0.2];
+    let pqr = [0.1, 0.1, 0.0, 0.1, 0.1];
+    let slots = [
+        [3.0, 4.0, 0.0],
+        [-3.0, 4.0, 0.0],
+        [-3.0, 8.0, 0.0],
+        [3.0, 8.0, 0.0],
+        [0.0, 12.0, 0.0],
+    ];
+    // rho0_4 = 16 instead of 12 (MODEL §4 deviation: 12 is violated at 0.44 s).
+    let rho0 = [10.0, 10.0, 14.0, 16.0, 14.0];
+    let tp = [8.0, 8.0, 10.0, 10.0, 11.0];
+    let faults = [
+        Some(ActuatorFault {
+            onset_s: 10.0,
+            severity: [1.0; 6],
+            health: [0.5, 0.5, 0.5, 0.7, 0.7, 0.7],
+            bias: [4.0; 6],
+        }),
+        Some(ActuatorFault {
+            onset_s: 10.0,
+            severity: [1.0; 6],
+            health: [0.9; 6],
+            bias: [10.0, 10.0, 10.0, 4.0, 4.0, 4.0],
+        }),
+        None,
+        Some(ActuatorFault {
+            onset_s: 50.0,
+            severity: [1.0; 6],
+            health: [0.7; 6],
+            bias: [4.0; 6],
+        }),
+        None,
+    ];
+    let followers = (0..5)
+        .map(|i| FollowerSpec {
+            id: i as u32 + 1,
+            slot: slots[i],
+            initial: InitialState {
+                eta: [xs[i], ys[i], zs[i], angles[i], angles[i], angles[i]],
+                v: [us[i], vs[i], ws[i], pqr[i], pqr[i], pqr[i]],
+            },
+            rho0: rho0[i],
+            tp_s: tp[i],
+            fault: faults[i].clone(),
+            vehicle: None,
+            controller: None,
+        })
+        .collect();
+    let parents = BTreeMap::from([(1, 0), (2, 1), (3, 2), (5, 3), (4, 1)]);
+    Scenario {
+        name: "paper".into(),
+        duration_s: 100.0,
+        ts_s: 0.01,
+        n_sub: 10,
+        seed: 1,
+        vehicle: VehicleParams::default(),
+        nominal_scale: 0.7,
+        tau_max: [300.0; 6],
+        // The white-noise reading of sec. 4.1 (docs/table5.md): only it reaches Table 5's counts.
+        current: CurrentParams {
+            discretisation: CurrentDiscretisation::Continuous,
+            ..CurrentParams::default()
+        },
+        external_force: None,
+        leader: LeaderReference::default(),
+        followers,
+        tree: TreeSpec::Explicit { parents },
+        reconfiguration: ReconfigurationParams::default(),
+        controller: ControllerConfig::default(),
+        observer: EsoParams::default(),
+        events: vec![
+            ScheduledEvent {
+                at: 20.0,
+                event: Event::CommLoss { vehicle: 1 },
+            },
+            ScheduledEvent {
+                at: 70.0,
+                event: Event::FormationChange {
+                    slots: vec![
+                        [-3.0, 4.0, 0.0],
+                        [0.0, 4.0, 0.0],
+                        [3.0, 4.0, 0.0],
+                        [0.0, 8.0, 0.0],
+                    ],
+                },
+            },
+        ],
+        telemetry: TelemetryParams::default(),
+    }
+}
+
+/// A generated swarm of `n` followers on a square lattice behind the leader (4 m spacing),
+/// each starting 1 m off its slot, with the paper's vehicle, controller and current and a
+/// Prim tree; for scaling studies.
+pub fn swarm(n: usize) -> Scenario {
+    let mut s = paper();
+    s.name = format!("swarm-{n}");
+    s.events.clear();
+    s.tree = TreeSpec::Prim;
+    let side = (n as f64).sqrt().ceil() as usize;
+    let (eta_d, _, _) = LeaderReference::default().evaluate(0.0);
+    s.followers = (0..n)
+        .map(|i| {
+            let slot = [
+                4.0 * (i % side) as f64 - 2.0 * (side - 1) as f64,
+                4.0 * (1 + i / side) as f64,
+                0.0,
+            ];
+            let mut eta = [0.0; 6];
+            for c in 0..3 {
+                eta[c] = eta_d[c] + slot[c] + if c == i % 3 { 1.0 } else { 0.0 };
+            }
+            eta[3] = eta_d[3];
+            FollowerSpec {
+                id: i as u32 + 1,
+                slot,
+                initial: InitialState { eta, v: [0.0; 6] },
+                rho0: 3.0,
+                tp_s: 8.0,
+                fault: None,
+                vehicle: None,
+                controller: None,
+            }
+        })
+        .collect();
+    s
+}
+
+/// The paper's scenario with the printed gains, ρ0 and trigger (expected to break its bounds; MODEL §9).
+pub fn paper_literal() -> Scenario {
+    let mut s = paper();
+    s.name = "paper-literal".into();
+    s.followers[3].rho0 = 12.0;
+    s.controller = ControllerConfig::paper_literal();
+    s.observer = EsoParams::paper_literal();
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_validate_and_round_trip() {
+        for name in PRESETS {
+            assert!(
+                preset_description(name).is_some(),
+                "{name} has no description"
+            );
+            let s = preset(name).unwrap();
+            s.validate().unwrap();
+            let text = serde_json::to_string(&s).unwrap();
+            let back: Scenario = serde_json::from_str(&text).unwrap();
+            assert_eq!(back, s, "{name} round-trips through JSON");
+        }
+    }
+
+    #[test]
+    fn generated_swarm_is_valid() {
+        let s = swarm(10);
+        assert_eq!(s.followers.len(), 10);
+        assert!(s.validate().unwrap().is_empty());
+    }
+}
