@@ -1878,59 +1878,77 @@ components:
           properties:
             state: { const: failed }
             reason: { type: string }
-    VehicleSnapshot:
+    VehicleState:
+      description: "One follower at one sample: the one vehicle-state type of telemetry rows, the snapshot's vehicles and the stream's state frames. State, observer and control quantities belong to the same sample `t` (the command is the one computed from that state, held over [t, t + Ts)). A value that does not apply is null (an empty cell in CSV)."
       type: object
       additionalProperties: false
-      required: [id, eta, v, tau, saturated, error, lower, upper, bound_violation, parent, comm, slot, triggered, faulted]
+      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, saturated, triggered, parent, comm, active, slot, faulted, vc]
       properties:
-        id: { type: integer, minimum: 0 }
+        t: { description: "Simulated time of the sample, s.", type: number }
+        vehicle: { description: "Follower id.", type: integer, minimum: 0 }
         eta: { description: "Pose η: x, y, z (m, NED), φ, θ, ψ (rad).", $ref: "#/components/schemas/Vec6" }
         v: { description: "Body velocity ν: u, v, w (m/s), p, q, r (rad/s).", $ref: "#/components/schemas/Vec6" }
-        tau: { description: "Actuator output, N and N·m, body frame.", $ref: "#/components/schemas/Vec6" }
+        x2_hat: { description: "Observer estimate of η̇.", $ref: "#/components/schemas/Vec6" }
+        dl_true: { description: "True lumped disturbance Dl (zero before the first sample).", $ref: "#/components/schemas/Vec6" }
+        dl_hat: { description: "Observer estimate of Dl.", $ref: "#/components/schemas/Vec6" }
+        z1:
+          description: Formation error z₁; null while out of formation.
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        rho:
+          description: "Performance function ρ that z₁ was checked against at this sample: on a violating sample the bound that was crossed (a restarted bound shows from the next sample); null before the first control and while out of formation."
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        lower:
+          description: Lower bound −c_l ρ of the same check.
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        upper:
+          description: Upper bound c_u ρ of the same check.
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        bound_violation:
+          description: z₁ was outside `(lower, upper)` at this sample.
+          type: boolean
+        s:
+          description: Sliding variable s; null when `rho` is.
+          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
+        u: { description: "Continuous control demand u, body frame.", $ref: "#/components/schemas/Vec6" }
+        tau_cmd: { description: "Held (event-triggered) command before saturation, body frame.", $ref: "#/components/schemas/Vec6" }
+        tau_act: { description: "Actuator output (saturation and fault applied), N and N·m, body frame.", $ref: "#/components/schemas/Vec6" }
         saturated:
           description: "Channels whose held command is at or past its limit, |τ_cmd| ≥ τ_max (the definition the summary's saturated_fraction and recordings use)."
           type: array
           items: { type: boolean }
           minItems: 6
           maxItems: 6
-        error:
-          description: Formation error z₁; null while out of formation.
-          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
-        lower:
-          description: Lower performance bound the error was checked against at the last sample (on a violation, the one crossed); null while out of formation.
-          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
-        upper:
-          anyOf: [{ $ref: "#/components/schemas/Vec6" }, { type: "null" }]
-        bound_violation:
-          description: The error was outside `(lower, upper)` at the last sample.
-          type: boolean
-        parent:
-          description: Parent id (0 = leader); null when out of the tree.
-          type: [integer, "null"]
-          minimum: 0
-        comm: { type: boolean }
-        slot:
-          anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
         triggered:
+          description: Channels whose event trigger fired at this sample.
           type: array
           items: { type: boolean }
           minItems: 6
           maxItems: 6
-        faulted: { type: boolean }
+        parent:
+          description: Parent id (0 = leader); null when out of the tree.
+          type: [integer, "null"]
+          minimum: 0
+        comm: { description: "In communication.", type: boolean }
+        active: { description: "In communication and holding a slot.", type: boolean }
+        slot:
+          description: Slot offset relative to the leader, m, NED; null when unassigned.
+          anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
+        faulted: { description: "An actuator fault has begun (its onset is at or before `t`).", type: boolean }
+        vc: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
     Snapshot:
       type: object
       additionalProperties: false
       required: [t, step, total_steps, status, leader, current, vehicles]
       properties:
-        t: { type: number }
-        step: { type: integer, minimum: 0 }
+        t: { description: "Simulated time of the state shown: the last sample run (0 before the first), s.", type: number }
+        step: { description: Samples done., type: integer, minimum: 0 }
         total_steps: { type: integer, minimum: 0 }
         status: { $ref: "#/components/schemas/SimStatus" }
-        leader: { $ref: "#/components/schemas/Vec6" }
-        current: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
+        leader: { description: Leader pose η_d at `t`., $ref: "#/components/schemas/Vec6" }
+        current: { description: "Current velocity at `t`, m/s, NED.", $ref: "#/components/schemas/Vec3" }
         vehicles:
           type: array
-          items: { $ref: "#/components/schemas/VehicleSnapshot" }
+          items: { $ref: "#/components/schemas/VehicleState" }
     StateResponse:
       type: object
       additionalProperties: false
@@ -1945,44 +1963,15 @@ components:
       required: [session_state, t, step, total_steps, status, leader, current, vehicles]
       properties:
         session_state: { $ref: "#/components/schemas/SessionState" }
-        t: { type: number }
-        step: { type: integer, minimum: 0 }
+        t: { description: "Simulated time of the state shown: the last sample run (0 before the first), s.", type: number }
+        step: { description: Samples done., type: integer, minimum: 0 }
         total_steps: { type: integer, minimum: 0 }
         status: { $ref: "#/components/schemas/SimStatus" }
-        leader: { $ref: "#/components/schemas/Vec6" }
-        current: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
+        leader: { description: Leader pose η_d at `t`., $ref: "#/components/schemas/Vec6" }
+        current: { description: "Current velocity at `t`, m/s, NED.", $ref: "#/components/schemas/Vec3" }
         vehicles:
           type: array
-          items: { $ref: "#/components/schemas/VehicleSnapshot" }
-    TelemetryRow:
-      type: object
-      additionalProperties: false
-      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, triggered, parent, active, vc]
-      properties:
-        t: { type: number }
-        vehicle: { type: integer, minimum: 0 }
-        eta: { $ref: "#/components/schemas/Vec6" }
-        v: { $ref: "#/components/schemas/Vec6" }
-        x2_hat: { $ref: "#/components/schemas/Vec6" }
-        dl_true: { $ref: "#/components/schemas/Vec6" }
-        dl_hat: { $ref: "#/components/schemas/Vec6" }
-        z1: { $ref: "#/components/schemas/Vec6" }
-        rho:
-          description: "Performance function ρ that z₁ was checked against at this sample: on a violating row the bound that was crossed (a restarted bound shows from the next row)."
-          $ref: "#/components/schemas/Vec6"
-        lower: { description: "Lower bound −c_l ρ of the same check.", $ref: "#/components/schemas/Vec6" }
-        upper: { description: "Upper bound c_u ρ of the same check.", $ref: "#/components/schemas/Vec6" }
-        bound_violation:
-          description: z₁ was outside `(lower, upper)` at this sample.
-          type: boolean
-        s: { $ref: "#/components/schemas/Vec6" }
-        u: { $ref: "#/components/schemas/Vec6" }
-        tau_cmd: { $ref: "#/components/schemas/Vec6" }
-        tau_act: { $ref: "#/components/schemas/Vec6" }
-        triggered: { description: "Bit k set when channel k's trigger fired.", type: integer, minimum: 0, maximum: 255 }
-        parent: { type: [integer, "null"], minimum: 0 }
-        active: { type: boolean }
-        vc: { $ref: "#/components/schemas/Vec3" }
+          items: { $ref: "#/components/schemas/VehicleState" }
     TelemetryResponse:
       type: object
       additionalProperties: false
@@ -1990,7 +1979,7 @@ components:
       properties:
         telemetry:
           type: array
-          items: { $ref: "#/components/schemas/TelemetryRow" }
+          items: { $ref: "#/components/schemas/VehicleState" }
     Outcome:
       description: "The verdict on a follower or a run, for sweeps to count: `held` (no bound violation, every phase settled), `violated` (the error left its bound), `unsettled` (no violation, but a phase ended outside the ρ∞ band), `failed` (the run stopped on a numerical failure, of this follower for a follower's verdict; with the reason)."
       oneOf:

@@ -279,7 +279,7 @@ function onState(f) {
   view.update(f);
   plots.pushState(f);
   const tree = {};
-  for (const v of f.vehicles) tree[v.id] = v.parent;
+  for (const v of f.vehicles) tree[v.vehicle] = v.parent;
   if (JSON.stringify(tree) !== JSON.stringify(S.tree)) {
     if (S.frames > 1) S.treeChanges += 1;
     S.tree = tree;
@@ -318,7 +318,7 @@ function renderTree(vehicles = []) {
   };
   walk(0, '', 0);
   const out = Object.entries(S.tree).filter(([, p]) => p === null).map(([id]) => `AUV-${id}`);
-  const lost = vehicles.filter((v) => !v.comm).map((v) => `AUV-${v.id}`);
+  const lost = vehicles.filter((v) => !v.comm).map((v) => `AUV-${v.vehicle}`);
   if (out.length) lines.push('', `out of the tree: ${out.join(', ')}`);
   if (lost.length) lines.push(`no communication: ${lost.join(', ')}`);
   pre.textContent = Object.keys(S.tree).length ? lines.join('\n') : '(no state yet)';
@@ -329,13 +329,13 @@ function renderFleet(vehicles) {
   const head = '<tr><th></th><th>AUV</th><th>parent</th><th>comm</th><th>fault</th><th>max |z₁|/bound</th></tr>';
   const rows = vehicles.map((v) => {
     let ratio = '–';
-    if (v.error && v.upper) {
-      ratio = Math.max(...v.error.map((e, i) => Math.abs(e) / Math.max(v.upper[i], 1e-12))).toFixed(2);
+    if (v.z1 && v.upper) {
+      ratio = Math.max(...v.z1.map((e, i) => Math.abs(e) / Math.max(v.upper[i], 1e-12))).toFixed(2);
     }
     const parent = v.parent === null ? '–' : v.parent === 0 ? 'leader' : `AUV-${v.parent}`;
-    return `<tr data-vehicle="${v.id}" class="${v.comm ? '' : 'lost'}">`
-      + `<td><span class="swatch" style="background:${vehicleColor(v.id)}"></span></td>`
-      + `<td>${v.id}</td><td>${parent}</td><td>${v.comm ? 'ok' : 'lost'}</td>`
+    return `<tr data-vehicle="${v.vehicle}" class="${v.comm ? '' : 'lost'}">`
+      + `<td><span class="swatch" style="background:${vehicleColor(v.vehicle)}"></span></td>`
+      + `<td>${v.vehicle}</td><td>${parent}</td><td>${v.comm ? 'ok' : 'lost'}</td>`
       + `<td>${v.faulted ? 'yes' : ''}</td><td>${ratio}</td></tr>`;
   });
   table.innerHTML = head + rows.join('');

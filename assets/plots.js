@@ -157,15 +157,15 @@ export class Plots {
     this.t.push(frame.t);
     const seen = new Set();
     for (const v of frame.vehicles) {
-      const s = this.err.get(v.id);
+      const s = this.err.get(v.vehicle);
       if (!s) continue;
-      seen.add(v.id);
-      s.e.push(v.error ? v.error[this.channel] : null);
+      seen.add(v.vehicle);
+      s.e.push(v.z1 ? v.z1[this.channel] : null);
       s.lo.push(v.lower ? v.lower[this.channel] : null);
       s.hi.push(v.upper ? v.upper[this.channel] : null);
-      s.tau.push(v.tau);
+      s.tau.push(v.tau_act);
       // The error plot shows one channel; keep all six for a channel switch.
-      s.full.push([v.error, v.lower, v.upper]);
+      s.full.push([v.z1, v.lower, v.upper]);
     }
     for (const [id, s] of this.err) {
       if (seen.has(id)) continue;

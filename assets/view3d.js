@@ -190,10 +190,10 @@ export function createView(container) {
 
     const positions = new Map([[0, leaderPos.clone()]]);
     for (const s of frame.vehicles) {
-      const v = vehicle(s.id);
+      const v = vehicle(s.vehicle);
       toThree(s.eta, v.mesh.position);
       setAttitude(v.mesh, s.eta);
-      positions.set(s.id, v.mesh.position.clone());
+      positions.set(s.vehicle, v.mesh.position.clone());
       v.trail.push(v.mesh.position);
       const lost = !s.comm;
       v.material.color.set(lost ? 0x666666 : v.color);
@@ -209,7 +209,7 @@ export function createView(container) {
       if (s.parent === null || s.parent === undefined) continue;
       const from = positions.get(s.parent);
       if (!from) continue; // parent not subscribed
-      segments.push([from, positions.get(s.id)]);
+      segments.push([from, positions.get(s.vehicle)]);
     }
     setEdges(segments);
     frames += 1;

@@ -11,7 +11,7 @@
 //! the program follows the engine through internal changes.
 
 use auvswarm::core::scenario::{self, Scenario};
-use auvswarm::core::sim::{SimStatus, Simulation, TelemetryRow};
+use auvswarm::core::sim::{SimStatus, Simulation, VehicleState};
 
 /// The paper's Table 5: trigger counts of AUV-2..5 (columns) for τ1..τ6 (rows), of 10,000 samples.
 const PAPER_TABLE5: [[u64; 4]; 6] = [
@@ -106,7 +106,7 @@ fn run(reading: &str, seed: u64) -> RunResult {
         .iter()
         .map(|f| (f.id, f.bound_exits))
         .collect();
-    let rows: Vec<&TelemetryRow> = sim.telemetry().iter().collect();
+    let rows: Vec<&VehicleState> = sim.telemetry().iter().collect();
     let (min_margin, min_margin_at) = smallest_margin(&rows);
     let (vc_mean, vc_std) = current_speed(&rows);
     RunResult {
@@ -124,11 +124,15 @@ fn run(reading: &str, seed: u64) -> RunResult {
     }
 }
 
-fn smallest_margin(rows: &[&TelemetryRow]) -> (f64, (u32, f64)) {
+fn smallest_margin(rows: &[&VehicleState]) -> (f64, (u32, f64)) {
     let mut best = (f64::INFINITY, (0, 0.0));
     for r in rows.iter().filter(|r| r.active) {
+        let (Some(z1), Some(lower), Some(upper), Some(rho)) = (r.z1, r.lower, r.upper, r.rho)
+        else {
+            continue;
+        };
         for k in 0..6 {
-            let (z, lo, hi, rho) = (r.z1[k], r.lower[k], r.upper[k], r.rho[k]);
+            let (z, lo, hi, rho) = (z1[k], lower[k], upper[k], rho[k]);
             if !(z.is_finite() && rho > 0.0) {
                 continue;
             }
@@ -141,7 +145,7 @@ fn smallest_margin(rows: &[&TelemetryRow]) -> (f64, (u32, f64)) {
     best
 }
 
-fn current_speed(rows: &[&TelemetryRow]) -> (f64, f64) {
+fn current_speed(rows: &[&VehicleState]) -> (f64, f64) {
     // The current is one field for the swarm: one follower's rows give every sample once. The
     // preset's current flows toward 30° (north component positive), so the sign of x is Vc's.
     let first = rows.first().map_or(0, |r| r.vehicle);
@@ -160,8 +164,8 @@ fn mean_std(x: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-fn fig11(rows: &[&TelemetryRow]) -> Fig11 {
-    let auv: Vec<&TelemetryRow> = rows
+fn fig11(rows: &[&VehicleState]) -> Fig11 {
+    let auv: Vec<&VehicleState> = rows
         .iter()
         .copied()
         .filter(|r| r.vehicle == FIG11_ID)
@@ -174,9 +178,9 @@ fn fig11(rows: &[&TelemetryRow]) -> Fig11 {
         err_rms: [0.0; 6],
         err_swing: [[0.0; 6]; 3],
     };
-    let settled: Vec<&TelemetryRow> = auv.iter().copied().filter(|r| r.t >= 5.0).collect();
+    let settled: Vec<&VehicleState> = auv.iter().copied().filter(|r| r.t >= 5.0).collect();
     let n = settled.len().max(1) as f64;
-    let quiet: Vec<&TelemetryRow> = auv
+    let quiet: Vec<&VehicleState> = auv
         .iter()
         .copied()
         .filter(|r| (30.0..60.0).contains(&r.t))
@@ -221,7 +225,7 @@ fn fig11(rows: &[&TelemetryRow]) -> Fig11 {
     out
 }
 
-fn fig15(rows: &[&TelemetryRow]) -> [(u64, f64); 6] {
+fn fig15(rows: &[&VehicleState]) -> [(u64, f64); 6] {
     let mut out = [(0u64, 0.0f64); 6];
     let mut last: [Option<f64>; 6] = [None; 6];
     let window = rows.iter().filter(|r| {
@@ -229,7 +233,7 @@ fn fig15(rows: &[&TelemetryRow]) -> [(u64, f64); 6] {
     });
     for r in window {
         for k in 0..6 {
-            if r.triggered & (1 << k) != 0 {
+            if r.triggered[k] {
                 out[k].0 += 1;
                 if let Some(prev) = last[k] {
                     out[k].1 = out[k].1.max(r.t - prev);

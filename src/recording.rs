@@ -17,9 +17,9 @@ use std::collections::BTreeMap;
 use std::io::{Cursor, Seek, Write};
 
 use crate::core::scenario::{Scenario, ScheduledEvent};
-use crate::core::sim::{LogEntry, TelemetryRow};
+use crate::core::sim::{LogEntry, VehicleState};
 use crate::signals::{
-    self, Control, MESSAGE_ENCODING, Observer, SCHEMA_ENCODING, Topic, Trigger, VehicleState,
+    self, Control, MESSAGE_ENCODING, Observer, SCHEMA_ENCODING, StateMessage, Topic, Trigger,
     VehicleView, time_ns,
 };
 
@@ -122,7 +122,7 @@ pub fn metadata(scenario: &Scenario, injected: &[ScheduledEvent]) -> BTreeMap<St
 pub fn write<'r, W: Write + Seek>(
     sink: W,
     input: RecordingInput<'_>,
-    rows: impl IntoIterator<Item = &'r TelemetryRow>,
+    rows: impl IntoIterator<Item = &'r VehicleState>,
 ) -> Result<W, RecordingError> {
     let options = mcap::WriteOptions::new()
         .compression(None)
@@ -142,7 +142,7 @@ pub fn write<'r, W: Write + Seek>(
     let mut log = input.log.iter().peekable();
     let mut last_geometry: Option<(u64, TreeStatus)> = None;
     let mut views = Vec::new();
-    let mut sample: Vec<&TelemetryRow> = Vec::new();
+    let mut sample: Vec<&VehicleState> = Vec::new();
     let mut rows = rows.into_iter().peekable();
     while let Some(first) = rows.next() {
         // One sample: the consecutive rows of the same time (one per follower).
@@ -161,26 +161,26 @@ pub fn write<'r, W: Write + Seek>(
                 &mut w,
                 Topic::State,
                 ns,
-                &signals::to_json(&VehicleState::from_row(r)),
+                &signals::to_json(&StateMessage::new(r)),
             )?;
             channels.write(
                 &mut w,
                 Topic::Control,
                 ns,
-                &signals::to_json(&Control::from_row(r, &tau_max)),
+                &signals::to_json(&Control::new(r, &tau_max)),
             )?;
             channels.write(
                 &mut w,
                 Topic::Observer,
                 ns,
-                &signals::to_json(&Observer::from_row(r)),
+                &signals::to_json(&Observer::new(r)),
             )?;
-            if let Some(trigger) = Trigger::from_row(r, step) {
+            if let Some(trigger) = Trigger::new(r, step) {
                 channels.write(&mut w, Topic::Triggers, ns, &signals::to_json(&trigger))?;
             }
         }
         views.clear();
-        views.extend(sample.iter().map(|r| VehicleView::from_row(r)));
+        views.extend(sample.iter().map(|r| VehicleView::new(r)));
         let status: TreeStatus = views.iter().map(|v| (v.parent, v.active)).collect();
         let due = match &last_geometry {
             None => true,
@@ -214,7 +214,7 @@ pub fn write<'r, W: Write + Seek>(
 /// The recording as bytes.
 pub fn to_bytes<'r>(
     input: RecordingInput<'_>,
-    rows: impl IntoIterator<Item = &'r TelemetryRow>,
+    rows: impl IntoIterator<Item = &'r VehicleState>,
 ) -> Result<Vec<u8>, RecordingError> {
     Ok(write(Cursor::new(Vec::new()), input, rows)?.into_inner())
 }

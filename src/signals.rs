@@ -1,6 +1,7 @@
 //! The signal layer: the topic layout that MCAP recordings and the Foxglove live stream
 //! share, one channel per signal group, each with a JSON Schema, and the conversions from
-//! the engine's telemetry rows and snapshots into those messages.
+//! the engine's one vehicle-state type ([`VehicleState`]: telemetry rows and the snapshot's
+//! vehicles alike) into those messages, so a recording and the live stream carry the same fields.
 //!
 //! Channels (all `json` messages with `jsonschema` schemas):
 //!
@@ -31,8 +32,7 @@
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::core::sim::{LogEntry, TelemetryRow, VehicleSnapshot};
-use crate::core::vehicle::actuator::saturated;
+use crate::core::sim::{LogEntry, VehicleState};
 
 /// Message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "json";
@@ -158,14 +158,9 @@ fn stamp(ns: u64) -> Value {
     json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
 }
 
-/// `Some(v)` unless any component is NaN (the engine's "not applicable").
-fn defined(v: &[f64; 6]) -> Option<[f64; 6]> {
-    v.iter().all(|x| !x.is_nan()).then_some(*v)
-}
-
 /// `/auvswarm/state`: one follower at one sample.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct VehicleState {
+pub struct StateMessage {
     /// Simulated time, s.
     pub t: f64,
     /// Follower id.
@@ -188,46 +183,27 @@ pub struct VehicleState {
     pub parent: Option<u32>,
     /// In communication and holding a slot.
     pub active: bool,
-    /// In communication (the live stream knows it apart from `active`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub comm: Option<bool>,
-    /// An actuator fault is set (live stream only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub faulted: Option<bool>,
+    /// In communication.
+    pub comm: bool,
+    /// An actuator fault has begun.
+    pub faulted: bool,
 }
 
-impl VehicleState {
-    /// From a telemetry row.
-    pub fn from_row(r: &TelemetryRow) -> Self {
-        VehicleState {
+impl StateMessage {
+    /// From a follower's state at a sample.
+    pub fn new(r: &VehicleState) -> Self {
+        StateMessage {
             t: r.t,
             vehicle: r.vehicle,
             eta: r.eta,
             v: r.v,
-            error: defined(&r.z1),
-            lower: defined(&r.lower),
-            upper: defined(&r.upper),
+            error: r.z1,
+            lower: r.lower,
+            upper: r.upper,
             parent: r.parent,
             active: r.active,
-            comm: None,
-            faulted: None,
-        }
-    }
-
-    /// From a snapshot's follower at simulated time `t`.
-    pub fn from_snapshot(t: f64, v: &VehicleSnapshot) -> Self {
-        VehicleState {
-            t,
-            vehicle: v.id,
-            eta: v.eta,
-            v: v.v,
-            error: v.error,
-            lower: v.lower,
-            upper: v.upper,
-            parent: v.parent,
-            active: v.comm && v.slot.is_some(),
-            comm: Some(v.comm),
-            faulted: Some(v.faulted),
+            comm: r.comm,
+            faulted: r.faulted,
         }
     }
 }
@@ -245,38 +221,23 @@ pub struct Control {
     pub tau_max: [f64; 6],
     /// Channels whose held command is at or past its limit (one definition, `core::vehicle::actuator::saturated`).
     pub saturated: [bool; 6],
-    /// Continuous demand u (recordings only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub u: Option<[f64; 6]>,
-    /// Held event-triggered command before saturation (recordings only).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub tau_cmd: Option<[f64; 6]>,
+    /// Continuous demand u.
+    pub u: [f64; 6],
+    /// Held event-triggered command before saturation.
+    pub tau_cmd: [f64; 6],
 }
 
 impl Control {
-    /// From a telemetry row.
-    pub fn from_row(r: &TelemetryRow, tau_max: &[f64; 6]) -> Self {
+    /// From a follower's state at a sample, under the limits `tau_max`.
+    pub fn new(r: &VehicleState, tau_max: &[f64; 6]) -> Self {
         Control {
             t: r.t,
             vehicle: r.vehicle,
             tau_act: r.tau_act,
             tau_max: *tau_max,
-            saturated: saturated(&r.tau_cmd, tau_max),
-            u: Some(r.u),
-            tau_cmd: Some(r.tau_cmd),
-        }
-    }
-
-    /// From a snapshot's follower (the engine marked the saturated channels).
-    pub fn from_snapshot(t: f64, v: &VehicleSnapshot, tau_max: &[f64; 6]) -> Self {
-        Control {
-            t,
-            vehicle: v.id,
-            tau_act: v.tau,
-            tau_max: *tau_max,
-            saturated: v.saturated,
-            u: None,
-            tau_cmd: None,
+            saturated: r.saturated,
+            u: r.u,
+            tau_cmd: r.tau_cmd,
         }
     }
 }
@@ -297,8 +258,8 @@ pub struct Observer {
 }
 
 impl Observer {
-    /// From a telemetry row.
-    pub fn from_row(r: &TelemetryRow) -> Self {
+    /// From a follower's state at a sample.
+    pub fn new(r: &VehicleState) -> Self {
         Observer {
             t: r.t,
             vehicle: r.vehicle,
@@ -323,13 +284,13 @@ pub struct Trigger {
 }
 
 impl Trigger {
-    /// From a telemetry row taken at sample `step`; None when no channel fired.
-    pub fn from_row(r: &TelemetryRow, step: u64) -> Option<Self> {
-        (r.triggered != 0).then(|| Trigger {
+    /// From a follower's state at sample `step`; None when no channel fired.
+    pub fn new(r: &VehicleState, step: u64) -> Option<Self> {
+        r.triggered.contains(&true).then_some(Trigger {
             t: r.t,
             step,
             vehicle: r.vehicle,
-            channels: std::array::from_fn(|k| (r.triggered >> k) & 1 == 1),
+            channels: r.triggered,
         })
     }
 }
@@ -348,32 +309,21 @@ pub struct VehicleView {
     pub eta: [f64; 6],
     /// Parent in the tree (0 = leader); None when out of the tree.
     pub parent: Option<u32>,
-    /// In communication (recordings know only `active` and use it here).
+    /// In communication.
     pub comm: bool,
     /// In communication and holding a slot.
     pub active: bool,
 }
 
 impl VehicleView {
-    /// From a telemetry row.
-    pub fn from_row(r: &TelemetryRow) -> Self {
+    /// From a follower's state at a sample.
+    pub fn new(r: &VehicleState) -> Self {
         VehicleView {
             id: r.vehicle,
             eta: r.eta,
             parent: r.parent,
-            comm: r.active,
+            comm: r.comm,
             active: r.active,
-        }
-    }
-
-    /// From a snapshot's follower.
-    pub fn from_snapshot(v: &VehicleSnapshot) -> Self {
-        VehicleView {
-            id: v.id,
-            eta: v.eta,
-            parent: v.parent,
-            comm: v.comm,
-            active: v.comm && v.slot.is_some(),
         }
     }
 }

@@ -109,8 +109,18 @@ async fn control_state_machine_and_injection() {
         .unwrap();
     assert_eq!(out.step, 10);
     assert_eq!(out.applied.len(), 1);
-    let snap = h.snapshot().await.unwrap();
-    assert!(snap.vehicles.iter().find(|v| v.id == 3).unwrap().faulted);
+    // The snapshot shows the last sample run (0.09 s), before the fault's onset at 0.1 s; the
+    // next sample shows it.
+    let faulted = |snap: &auvswarm::core::sim::Snapshot| {
+        snap.vehicles
+            .iter()
+            .find(|v| v.vehicle == 3)
+            .unwrap()
+            .faulted
+    };
+    assert!(!faulted(&h.snapshot().await.unwrap()));
+    h.control(ControlAction::Step { steps: 1 }).await.unwrap();
+    assert!(faulted(&h.snapshot().await.unwrap()));
     // A comm loss now gives a reconfiguration entry.
     let out = h
         .inject(Event::CommLoss { vehicle: 2 }, None)
@@ -200,7 +210,7 @@ async fn export_then_replay_is_bit_identical() {
     let ta = h.telemetry(None, None, 1, None).await.unwrap();
     let tb = h2.telemetry(None, None, 1, None).await.unwrap();
     assert_eq!(ta.len(), tb.len());
-    let json = |rows: &Vec<auvswarm::core::sim::TelemetryRow>| serde_json::to_string(rows).unwrap();
+    let json = |rows: &Vec<auvswarm::core::sim::VehicleState>| serde_json::to_string(rows).unwrap();
     assert!(json(&ta) == json(&tb), "replay differs from the original");
 }
 

@@ -39,12 +39,14 @@ pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
         s.x2_hat.push(r.x2_hat);
         s.dl_true.push(r.dl_true);
         s.dl_hat.push(r.dl_hat);
-        s.z1.push(r.z1);
-        s.lower.push(r.lower);
-        s.upper.push(r.upper);
+        // The plots draw NaN as a gap: out of formation, or before the first bound.
+        let gap = |x: Option<[f64; 6]>| x.unwrap_or([f64::NAN; 6]);
+        s.z1.push(gap(r.z1));
+        s.lower.push(gap(r.lower));
+        s.upper.push(gap(r.upper));
         s.violation.push(r.bound_violation);
         s.tau.push(r.tau_act);
-        s.triggered.push(r.triggered);
+        s.triggered.push(r.trigger_bits());
         s.active.push(r.active);
     }
     by_id.into_values().collect()

@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 
 use crate::core::control::ControllerConfig;
 use crate::core::scenario::{self, Scenario};
-use crate::core::sim::{Simulation, Summary, TelemetryRow};
+use crate::core::sim::{Simulation, Summary, VehicleState};
 
 /// Options of `auvswarm run`.
 #[derive(Debug, Clone)]
@@ -181,12 +181,15 @@ pub fn telemetry_header() -> String {
     for k in 1..=6 {
         let _ = write!(h, ",trig_{k}");
     }
-    h.push_str(",parent,active,vc_n,vc_e,vc_d,bound_violation");
+    h.push_str(",parent,active,vc_n,vc_e,vc_d,bound_violation,comm,faulted,slot_n,slot_e,slot_d");
+    for k in 1..=6 {
+        let _ = write!(h, ",sat_{k}");
+    }
     h
 }
 
 fn num(out: &mut String, x: f64) {
-    // Shortest round-trip form, so the CSV carries every bit; NaN (not applicable) stays empty.
+    // Shortest round-trip form, so the CSV carries every bit; a non-finite value stays empty.
     if x.is_finite() {
         let _ = write!(out, ",{x}");
     } else {
@@ -197,23 +200,31 @@ fn num(out: &mut String, x: f64) {
 /// Writes telemetry rows as CSV (one row per sample and follower).
 pub fn write_telemetry_csv<'a>(
     w: &mut impl std::io::Write,
-    rows: impl Iterator<Item = &'a TelemetryRow>,
+    rows: impl Iterator<Item = &'a VehicleState>,
 ) -> std::io::Result<()> {
     writeln!(w, "{}", telemetry_header())?;
     let mut line = String::with_capacity(2048);
     for r in rows {
         line.clear();
         let _ = write!(line, "{},{}", r.t, r.vehicle);
-        for group in [
-            &r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat, &r.z1, &r.rho, &r.lower, &r.upper,
-            &r.s, &r.u, &r.tau_cmd, &r.tau_act,
-        ] {
+        for group in [&r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat] {
             for x in group {
                 num(&mut line, *x);
             }
         }
-        for k in 0..6 {
-            let _ = write!(line, ",{}", (r.triggered >> k) & 1);
+        for group in [&r.z1, &r.rho, &r.lower, &r.upper, &r.s] {
+            match group {
+                Some(xs) => xs.iter().for_each(|x| num(&mut line, *x)),
+                None => line.push_str(",,,,,,"),
+            }
+        }
+        for group in [&r.u, &r.tau_cmd, &r.tau_act] {
+            for x in group {
+                num(&mut line, *x);
+            }
+        }
+        for on in r.triggered {
+            let _ = write!(line, ",{}", u8::from(on));
         }
         match r.parent {
             Some(p) => {
@@ -226,6 +237,14 @@ pub fn write_telemetry_csv<'a>(
             num(&mut line, x);
         }
         let _ = write!(line, ",{}", r.bound_violation as u8);
+        let _ = write!(line, ",{},{}", u8::from(r.comm), u8::from(r.faulted));
+        match r.slot {
+            Some(slot) => slot.iter().for_each(|x| num(&mut line, *x)),
+            None => line.push_str(",,,"),
+        }
+        for on in r.saturated {
+            let _ = write!(line, ",{}", u8::from(on));
+        }
         writeln!(w, "{line}")?;
     }
     Ok(())

@@ -16,7 +16,7 @@ use super::types::{
 };
 use crate::core::formation::Tree;
 use crate::core::scenario::Event;
-use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, TelemetryRow};
+use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, VehicleState};
 
 /// Capacity of each session's trigger log.
 pub(super) const TRIGGER_LOG_CAP: usize = 65_536;
@@ -62,7 +62,7 @@ pub(super) enum Command {
     Inject(Event, Option<f64>, Reply<InjectOutcome>),
     Snapshot(Reply<Snapshot>),
     Summary(Reply<Summary>),
-    Telemetry(TelemetryQuery, Reply<Vec<TelemetryRow>>),
+    Telemetry(TelemetryQuery, Reply<Vec<VehicleState>>),
     Events(Reply<EventLog>),
     Export(Reply<Replay>),
     Topology(Reply<Tree>),
@@ -209,7 +209,7 @@ impl SessionHandle {
         to: Option<f64>,
         every: u32,
         vehicles: Option<Vec<u32>>,
-    ) -> Result<Vec<TelemetryRow>, SessionError> {
+    ) -> Result<Vec<VehicleState>, SessionError> {
         let q = TelemetryQuery {
             from,
             to,

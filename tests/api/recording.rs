@@ -98,7 +98,15 @@ async fn a_finished_session_downloads_as_a_recording_of_its_telemetry_and_events
     assert_eq!(rows.len(), 5 * 2100);
     assert_eq!(rec.count("/auvswarm/state"), rows.len());
     assert_eq!(rec.count("/auvswarm/observer"), rows.len());
-    let fired = rows.iter().filter(|r| r["triggered"] != 0).count();
+    let fired = rows
+        .iter()
+        .filter(|r| {
+            r["triggered"]
+                .as_array()
+                .unwrap()
+                .contains(&Value::Bool(true))
+        })
+        .count();
     assert_eq!(rec.count("/auvswarm/triggers"), fired);
     let events = json_of(&app, &format!("/v1/sessions/{a}/events")).await;
     let log = events["events"].as_array().unwrap();

@@ -173,7 +173,7 @@ async fn an_actuator_fault_injected_over_rest_shows_in_the_state() {
             .as_array()
             .unwrap()
             .iter()
-            .find(|v| v["id"] == 3)
+            .find(|v| v["vehicle"] == 3)
             .unwrap()
             .clone()
     };

@@ -115,7 +115,7 @@ fn vehicle_ids(state_frame: &Value) -> Vec<u64> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|v| v["id"].as_u64().unwrap())
+        .map(|v| v["vehicle"].as_u64().unwrap())
         .collect()
 }
 
@@ -244,7 +244,7 @@ async fn comm_loss_injected_over_the_socket_comes_back_as_events_with_the_new_tr
             .as_array()
             .unwrap()
             .iter()
-            .find(|v| v["id"] == 3)
+            .find(|v| v["vehicle"] == 3)
             .cloned()
             .unwrap();
         if v3["comm"] == false {

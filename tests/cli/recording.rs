@@ -70,7 +70,7 @@ fn a_recording_has_every_channel_with_its_schema_and_one_message_per_row() {
     for topic in ["/auvswarm/state", "/auvswarm/control", "/auvswarm/observer"] {
         assert_eq!(rec.count(topic), rows.len(), "{topic}");
     }
-    let fired = rows.iter().filter(|r| r.triggered != 0).count();
+    let fired = rows.iter().filter(|r| r.triggered.contains(&true)).count();
     assert!(fired > 0);
     assert_eq!(rec.count("/auvswarm/triggers"), fired);
     assert_eq!(rec.count("/auvswarm/events"), sim.event_log().len());

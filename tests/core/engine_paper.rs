@@ -6,11 +6,11 @@ use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
 use auvswarm::core::scenario::{self, Scenario};
-use auvswarm::core::sim::{ReconfigurationCause, SimStatus, Simulation, Summary, TelemetryRow};
+use auvswarm::core::sim::{ReconfigurationCause, SimStatus, Simulation, Summary, VehicleState};
 
 pub(crate) struct Run {
     pub(crate) summary: Summary,
-    pub(crate) telemetry: Vec<TelemetryRow>,
+    pub(crate) telemetry: Vec<VehicleState>,
 }
 
 fn run(s: Scenario) -> Run {
@@ -94,15 +94,16 @@ fn no_active_follower_ever_leaves_its_bound() {
     // Cross-check against the telemetry itself: every active sample inside (-cl ρ, cu ρ).
     for r in &paper().telemetry {
         if r.active {
+            let (z1, lower, upper) = (r.z1.unwrap(), r.lower.unwrap(), r.upper.unwrap());
             for k in 0..6 {
                 assert!(
-                    r.z1[k] > r.lower[k] && r.z1[k] < r.upper[k],
+                    z1[k] > lower[k] && z1[k] < upper[k],
                     "follower {} channel {k} at t = {}: {} not in ({}, {})",
                     r.vehicle,
                     r.t,
-                    r.z1[k],
-                    r.lower[k],
-                    r.upper[k]
+                    z1[k],
+                    lower[k],
+                    upper[k]
                 );
             }
         }
@@ -250,7 +251,7 @@ fn same_scenario_and_seed_are_bit_identical() {
     assert_eq!(a.telemetry.len(), b.telemetry.len());
     for (x, y) in a.telemetry.iter().zip(&b.telemetry) {
         // Compare bits (NaN != NaN otherwise).
-        let bits = |r: &TelemetryRow| serde_json::to_string(r).unwrap();
+        let bits = |r: &VehicleState| serde_json::to_string(r).unwrap();
         assert_eq!(bits(x), bits(y));
     }
 }

@@ -25,11 +25,8 @@ fn reported_triggers_are_the_telemetry_trigger_bits() {
     let from_rows: Vec<_> = sim
         .telemetry()
         .iter()
-        .filter(|row| row.triggered != 0)
-        .map(|row| {
-            let channels: [bool; 6] = std::array::from_fn(|k| (row.triggered >> k) & 1 == 1);
-            ((row.t / ts).round() as u64, row.vehicle, channels)
-        })
+        .filter(|row| row.triggered.contains(&true))
+        .map(|row| ((row.t / ts).round() as u64, row.vehicle, row.triggered))
         .collect();
     assert!(!reported.is_empty());
     assert_eq!(reported, from_rows);

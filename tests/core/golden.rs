@@ -35,15 +35,29 @@ fn trajectory_hash(run: &Run) -> String {
     };
     for r in &run.telemetry {
         put(&[r.t, f64::from(r.vehicle)]);
+        // NaN stands for a value that does not apply, so the hash reads as it did when the
+        // row carried NaN there.
+        let gap = |x: Option<[f64; 6]>| x.unwrap_or([f64::NAN; 6]);
         for a in [
-            &r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat, &r.z1, &r.rho, &r.lower, &r.upper,
-            &r.s, &r.u, &r.tau_cmd, &r.tau_act,
+            r.eta,
+            r.v,
+            r.x2_hat,
+            r.dl_true,
+            r.dl_hat,
+            gap(r.z1),
+            gap(r.rho),
+            gap(r.lower),
+            gap(r.upper),
+            gap(r.s),
+            r.u,
+            r.tau_cmd,
+            r.tau_act,
         ] {
-            put(a);
+            put(&a);
         }
         put(&r.vc);
         put(&[
-            f64::from(r.triggered),
+            f64::from(r.trigger_bits()),
             r.parent.map_or(-1.0, f64::from),
             f64::from(u8::from(r.active)),
         ]);

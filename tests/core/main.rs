@@ -15,3 +15,4 @@ mod plant_earth;
 mod plant_environment;
 mod plant_kinematics;
 mod summary_honest;
+mod vehicle_state;

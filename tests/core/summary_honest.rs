@@ -6,7 +6,7 @@
 
 use auvswarm::core::error::SimError;
 use auvswarm::core::scenario::{self, Event, ScheduledEvent};
-use auvswarm::core::sim::{Simulation, Summary, TelemetryRow};
+use auvswarm::core::sim::{Simulation, Summary, VehicleState};
 
 fn field_of(e: SimError) -> String {
     match e {
@@ -79,7 +79,7 @@ fn settling_from_rows(sim: &Simulation, id: u32, start: f64, end: f64, band: f64
         .collect();
     let last_out = rows
         .iter()
-        .filter(|r| r.z1.iter().any(|z| z.abs() > band))
+        .filter(|r| r.z1.is_some_and(|z| z.iter().any(|x| x.abs() > band)))
         .map(|r| r.t)
         .next_back();
     match last_out {
@@ -138,7 +138,8 @@ fn a_follower_lost_before_it_settles_is_reported_unsettled() {
         .iter()
         .rfind(|r| r.vehicle == 1 && r.active)
         .unwrap()
-        .z1[2];
+        .z1
+        .unwrap()[2];
     assert!(
         z_at_loss.abs() > 1.0,
         "still far off when lost: {z_at_loss}"
@@ -249,7 +250,7 @@ fn the_paper_run_settles_every_phase() {
 
 /// What tests share of a finished run (a `Simulation` is not `Sync`).
 struct Finished {
-    telemetry: Vec<TelemetryRow>,
+    telemetry: Vec<VehicleState>,
     summary: Summary,
 }
 
@@ -282,11 +283,12 @@ fn ftitsmc_run() -> &'static Finished {
     })
 }
 
-fn strictly_inside(r: &TelemetryRow) -> bool {
-    (0..6).all(|k| r.z1[k] > r.lower[k] && r.z1[k] < r.upper[k])
+fn strictly_inside(r: &VehicleState) -> bool {
+    let (z1, lower, upper) = (r.z1.unwrap(), r.lower.unwrap(), r.upper.unwrap());
+    (0..6).all(|k| z1[k] > lower[k] && z1[k] < upper[k])
 }
 
-fn flagged(r: &TelemetryRow) -> bool {
+fn flagged(r: &VehicleState) -> bool {
     serde_json::to_value(r).unwrap()["bound_violation"]
         .as_bool()
         .expect("telemetry rows carry bound_violation")
@@ -312,7 +314,7 @@ fn a_violating_row_shows_the_bound_that_was_crossed() {
             if v {
                 violations += 1;
                 for k in 0..6 {
-                    worst = worst.max(r.z1[k].abs() / r.rho[k]);
+                    worst = worst.max(r.z1.unwrap()[k].abs() / r.rho.unwrap()[k]);
                 }
             }
         }
@@ -338,7 +340,7 @@ fn the_snapshot_flags_a_violation_too() {
                 .expect("snapshots carry bound_violation");
             if flag {
                 seen = true;
-                let (z, lo, hi) = (&v["error"], &v["lower"], &v["upper"]);
+                let (z, lo, hi) = (&v["z1"], &v["lower"], &v["upper"]);
                 let outside = (0..6).any(|k| {
                     let z = z[k].as_f64().unwrap();
                     !(z > lo[k].as_f64().unwrap() && z < hi[k].as_f64().unwrap())
@@ -528,18 +530,18 @@ fn saturation_means_one_thing_in_the_summary_recordings_and_the_live_stream() {
     loop {
         let running = sim.step().running;
         let snap = sim.snapshot();
-        let t = snap.t - sim.sample_time();
+        let t = snap.t;
         for v in &snap.vehicles {
             let row = sim
                 .telemetry()
                 .iter()
                 .rev()
-                .find(|r| r.vehicle == v.id)
+                .find(|r| r.vehicle == v.vehicle)
                 .unwrap();
             assert!((row.t - t).abs() < 1e-9);
-            let recorded = auvswarm::signals::Control::from_row(row, &tau_max).saturated;
-            let live = auvswarm::signals::Control::from_snapshot(t, v, &tau_max).saturated;
-            assert_eq!(live, recorded, "follower {} at t = {t}", v.id);
+            let recorded = auvswarm::signals::Control::new(row, &tau_max).saturated;
+            let live = auvswarm::signals::Control::new(v, &tau_max).saturated;
+            assert_eq!(live, recorded, "follower {} at t = {t}", v.vehicle);
             assert_eq!(
                 recorded,
                 auvswarm::core::vehicle::actuator::saturated(&row.tau_cmd, &tau_max)
@@ -569,7 +571,7 @@ fn saturation_means_one_thing_in_the_summary_recordings_and_the_live_stream() {
         for k in 0..6 {
             let n = rows
                 .iter()
-                .filter(|r| auvswarm::signals::Control::from_row(r, &tau_max).saturated[k])
+                .filter(|r| auvswarm::signals::Control::new(r, &tau_max).saturated[k])
                 .count();
             assert_eq!(f.saturated_fraction[k], n as f64 / rows.len() as f64);
         }

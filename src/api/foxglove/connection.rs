@@ -1,7 +1,6 @@
 //! One Foxglove connection after the upgrade: a reader that parses client requests, and the
 //! writer (this task), which owns the socket and pulls from the session at its own pace.
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -22,7 +21,7 @@ use crate::api::state::AppState;
 use crate::api::ws::{CLOSE_AWAY, Counted, Subscription, TimedSink, session_end_close};
 use crate::core::sim::{SimStatus, Snapshot};
 use crate::session::{SessionHandle, SubscriberGuard};
-use crate::signals::{self, Control, Observer, Topic, Trigger, VehicleState, VehicleView, time_ns};
+use crate::signals::{self, Control, Observer, StateMessage, Topic, Trigger, VehicleView, time_ns};
 
 /// Client requests waiting for the writer; the reader waits when it is full.
 const IN_QUEUE: usize = 16;
@@ -75,7 +74,6 @@ pub(super) async fn serve(socket: WebSocket, conn: Connection) {
         tau_max,
         subscriptions: Subscriptions::default(),
         trigger_cursor: 0,
-        observer_from: None,
     };
     writer.run(in_rx).await;
     tracing::debug!(session.id = %writer.handle.id(), "foxglove connection closed");
@@ -121,8 +119,6 @@ struct Writer {
     subscriptions: Subscriptions,
     /// Next trigger sequence number to send.
     trigger_cursor: u64,
-    /// Observer rows are asked for from this simulated time on (None: the latest only).
-    observer_from: Option<f64>,
 }
 
 impl Writer {
@@ -163,11 +159,7 @@ impl Writer {
                     None => return,
                     Some(Incoming::Status(level, message)) => self.text(status(level, &message)).await,
                     Some(Incoming::Op(op)) => {
-                        let subscribed_observer = self.subscriptions.of(Topic::Observer).is_some();
                         let refused = self.subscriptions.apply(op);
-                        if !subscribed_observer {
-                            self.observer_from = None;
-                        }
                         let mut ok = true;
                         for message in refused {
                             ok = ok && self.text(status(STATUS_ERROR, &message)).await;
@@ -213,7 +205,7 @@ impl Writer {
     }
 
     /// One tick: the trigger instants up to the latest snapshot, then (when it changed) the
-    /// time and the snapshot's messages on every subscribed channel, then observer rows.
+    /// time and the snapshot's messages on every subscribed channel.
     async fn tick(&mut self, snapshots: &mut watch::Receiver<Arc<Snapshot>>) -> bool {
         let changed = snapshots.has_changed().unwrap_or(false);
         let snapshot = Arc::clone(&snapshots.borrow_and_update());
@@ -224,25 +216,21 @@ impl Writer {
             let vehicles: Vec<_> = snapshot
                 .vehicles
                 .iter()
-                .filter(|v| self.vehicles.vehicles.contains(&v.id))
+                .filter(|v| self.vehicles.vehicles.contains(&v.vehicle))
                 .collect();
             if let Some(sub) = self.subscriptions.of(Topic::State) {
                 for v in &vehicles {
-                    let m = VehicleState::from_snapshot(snapshot.t, v);
+                    let m = StateMessage::new(v);
                     frames.push(message_data(sub, ns, &signals::to_json(&m)));
                 }
             }
             if let Some(sub) = self.subscriptions.of(Topic::Control) {
                 for v in &vehicles {
-                    let m = Control::from_snapshot(snapshot.t, v, &self.tau_max);
+                    let m = Control::new(v, &self.tau_max);
                     frames.push(message_data(sub, ns, &signals::to_json(&m)));
                 }
             }
-            let views: Vec<VehicleView> = snapshot
-                .vehicles
-                .iter()
-                .map(VehicleView::from_snapshot)
-                .collect();
+            let views: Vec<VehicleView> = snapshot.vehicles.iter().map(VehicleView::new).collect();
             if let Some(sub) = self.subscriptions.of(Topic::Tf) {
                 frames.push(message_data(
                     sub,
@@ -258,7 +246,9 @@ impl Writer {
                 ));
             }
             if let Some(sub) = self.subscriptions.of(Topic::Observer) {
-                frames.extend(self.observer(sub, &snapshot).await);
+                for v in &vehicles {
+                    frames.push(message_data(sub, ns, &signals::to_json(&Observer::new(v))));
+                }
             }
         }
         self.send_all(frames).await
@@ -294,33 +284,6 @@ impl Writer {
         frames
     }
 
-    /// Observer rows kept since the last ones sent, the latest per follower (the snapshot
-    /// does not carry the observer, so they come from the session's telemetry).
-    async fn observer(&mut self, sub: u32, snapshot: &Snapshot) -> Vec<Vec<u8>> {
-        // The first time, the latest rows of the last second (rows may be kept only every
-        // few samples).
-        let from = self
-            .observer_from
-            .unwrap_or_else(|| (snapshot.t - 1.0).max(0.0));
-        let vehicles = Some(self.vehicles.vehicles.clone());
-        let Ok(rows) = self.handle.telemetry(Some(from), None, 1, vehicles).await else {
-            // A busy or stopped session: try again next tick.
-            return Vec::new();
-        };
-        let mut latest: BTreeMap<u32, &crate::core::sim::TelemetryRow> = BTreeMap::new();
-        for r in &rows {
-            latest.insert(r.vehicle, r);
-        }
-        if let Some(last) = rows.last() {
-            // Just past the last row sent, so it is not sent twice.
-            self.observer_from = Some(last.t + 0.5 * sample_time(snapshot));
-        }
-        latest
-            .values()
-            .map(|r| message_data(sub, time_ns(r.t), &signals::to_json(&Observer::from_row(r))))
-            .collect()
-    }
-
     async fn send_all(&mut self, frames: Vec<Vec<u8>>) -> bool {
         if frames.is_empty() {
             return true;
@@ -336,15 +299,5 @@ impl Writer {
 
     async fn binary(&mut self, frame: Vec<u8>) -> bool {
         self.sink.send(Message::Binary(frame.into())).await
-    }
-}
-
-/// The session's sample time, from the snapshot (t = step · Ts); 1 ms before the first
-/// step, less than any sample time a scenario uses.
-fn sample_time(snapshot: &Snapshot) -> f64 {
-    if snapshot.step > 0 {
-        snapshot.t / snapshot.step as f64
-    } else {
-        0.001
     }
 }

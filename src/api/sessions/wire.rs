@@ -9,7 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use crate::core::de::from_value;
 use crate::core::formation::{SlotAssignment, Tree};
 use crate::core::scenario::{Event, Scenario, ScheduledEvent};
-use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, TelemetryRow};
+use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, VehicleState};
 use crate::session::{Replay, SessionInfo, SessionState};
 
 /// `POST /v1/sessions`: exactly one of `scenario`, `preset` or `replay` with run options,
@@ -230,7 +230,7 @@ pub struct SessionSnapshot {
 #[derive(Debug, Serialize)]
 pub struct TelemetryResponse {
     /// One row per recorded sample and follower, oldest first.
-    pub telemetry: Vec<TelemetryRow>,
+    pub telemetry: Vec<VehicleState>,
 }
 
 /// The run summary.

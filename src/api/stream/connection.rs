@@ -344,7 +344,7 @@ impl Writer {
             vehicles: snapshot
                 .vehicles
                 .iter()
-                .filter(|v| self.subscription.includes(v.id))
+                .filter(|v| self.subscription.includes(v.vehicle))
                 .collect(),
             triggers,
         })

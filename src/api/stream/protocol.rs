@@ -8,7 +8,7 @@ use serde_json::{Map, Value};
 
 use crate::api::error::ErrorCode;
 use crate::core::scenario::Event;
-use crate::core::sim::{LogEntry, VehicleSnapshot};
+use crate::core::sim::{LogEntry, VehicleState};
 use crate::session::{ControlAction, SessionInfo};
 
 /// Protocol version announced in `hello`; bumped on any incompatible change.
@@ -291,7 +291,7 @@ pub struct StateFrame<'a> {
     /// Current velocity, m/s, NED.
     pub current: &'a [f64; 3],
     /// The subscribed followers, in scenario order.
-    pub vehicles: Vec<&'a VehicleSnapshot>,
+    pub vehicles: Vec<&'a VehicleState>,
     /// Every trigger instant of the subscribed followers since the previous state frame.
     pub triggers: Vec<TriggerInstant>,
 }

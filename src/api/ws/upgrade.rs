@@ -69,7 +69,7 @@ impl PreUpgrade {
             .borrow()
             .vehicles
             .iter()
-            .map(|v| v.id)
+            .map(|v| v.vehicle)
             .collect();
         let rate_hz = check_rate(query.rate_hz.unwrap_or(DEFAULT_RATE_HZ))
             .map_err(|m| ApiError::new(ErrorCode::BadRequest, m))?;

@@ -56,6 +56,8 @@ struct Follower {
     z1: Option<Vector6>,
     accel_est: Vector6,
     triggered: [bool; 6],
+    /// Its state and estimates at the last sample run (the integration has moved `state` on).
+    sampled: Sampled,
     /// The ρ∞ band of the follower's own controller, that settling is measured against.
     band: Vector6,
     stats: Stats,
@@ -65,6 +67,16 @@ impl Follower {
     fn active(&self) -> bool {
         self.comm && self.slot.is_some()
     }
+}
+
+/// A follower's state, observer estimates and true lumped disturbance at one sample.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sampled {
+    eta: [f64; 6],
+    v: [f64; 6],
+    x2_hat: [f64; 6],
+    dl_hat: [f64; 6],
+    dl_true: [f64; 6],
 }
 
 /// A running simulation of one scenario.
@@ -86,7 +98,10 @@ pub struct Simulation {
     next_seq: u64,
     log: Vec<LogEntry>,
     reconfigurations: Vec<Reconfiguration>,
-    telemetry: VecDeque<TelemetryRow>,
+    telemetry: VecDeque<VehicleState>,
+    /// Time and current velocity of the last sample run (what the snapshot shows).
+    sample_t: f64,
+    sample_vc: [f64; 3],
     /// Trigger firings of the sample being stepped (reused, so a step does not allocate).
     fired: Vec<TriggerFiring>,
     warnings: Vec<Warning>,
@@ -166,7 +181,7 @@ impl Simulation {
         &self.reconfigurations
     }
     /// The telemetry rows kept (oldest first).
-    pub fn telemetry(&self) -> &VecDeque<TelemetryRow> {
+    pub fn telemetry(&self) -> &VecDeque<VehicleState> {
         &self.telemetry
     }
     /// The current communication tree.
@@ -230,41 +245,21 @@ impl Simulation {
         Ok(())
     }
 
-    /// The latest state of every vehicle.
+    /// Every vehicle at the last sample run, built as its telemetry row would be.
     pub fn snapshot(&self) -> Snapshot {
-        let t = self.time();
+        let t = self.sample_t;
         let (eta_d, _, _) = self.leader.evaluate(t);
-        let vc = self.current.velocity_ned();
         Snapshot {
             t,
             step: self.step,
             total_steps: self.total_steps,
             status: self.status.clone(),
             leader: arr6(&eta_d),
-            current: [vc[0], vc[1], vc[2]],
+            current: self.sample_vc,
             vehicles: self
                 .followers
                 .iter()
-                .map(|f| VehicleSnapshot {
-                    id: f.id,
-                    eta: arr6(&f.state.eta),
-                    v: arr6(&f.state.v),
-                    tau: arr6(&f.tau_act),
-                    saturated: f.plant.actuators.saturated(&f.tau_cmd),
-                    error: f.z1.map(|z| arr6(&z)),
-                    lower: f.diag.as_ref().map(|d| arr6(&d.lower)),
-                    upper: f.diag.as_ref().map(|d| arr6(&d.upper)),
-                    bound_violation: f.diag.as_ref().is_some_and(|d| d.bound_violation),
-                    parent: if f.active() {
-                        self.tree.parent_of(f.id)
-                    } else {
-                        None
-                    },
-                    comm: f.comm,
-                    slot: f.slot,
-                    triggered: f.triggered,
-                    faulted: f.plant.actuators.fault.is_some(),
-                })
+                .map(|f| self.vehicle_state(f))
                 .collect(),
         }
     }

@@ -60,10 +60,15 @@ pub struct TriggerFiring {
     pub channels: [bool; 6],
 }
 
-/// One row of telemetry: a follower at a sample (earth frame unless said).
+/// One follower at one sample (earth frame unless said): the one vehicle-state type, used for
+/// telemetry rows, the snapshot's vehicles, the Foxglove signals and the recordings. A value
+/// that does not apply at the sample is `None` (null in JSON, an empty CSV cell).
+///
+/// State (`eta`, `v`), observer and control quantities belong to the same sample `t`: the
+/// command is the one computed from that state and held over `[t, t + Ts)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TelemetryRow {
-    /// Simulated time, s.
+pub struct VehicleState {
+    /// Simulated time of the sample, s.
     pub t: f64,
     /// Follower id.
     pub vehicle: u32,
@@ -77,33 +82,52 @@ pub struct TelemetryRow {
     pub dl_true: [f64; 6],
     /// Observer estimate of Dl.
     pub dl_hat: [f64; 6],
-    /// Formation error z₁ (NaN while out of formation).
-    pub z1: [f64; 6],
-    /// Performance function ρ.
-    pub rho: [f64; 6],
-    /// Lower bound −c_l ρ: the bound z₁ was checked against at this sample (on a violating row,
-    /// the one crossed; a restarted bound shows from the next row).
-    pub lower: [f64; 6],
+    /// Formation error z₁ (None while out of formation).
+    pub z1: Option<[f64; 6]>,
+    /// Performance function ρ (None before the first control or while out of formation).
+    pub rho: Option<[f64; 6]>,
+    /// Lower bound −c_l ρ: the bound z₁ was checked against at this sample (on a violating
+    /// sample, the one crossed; a restarted bound shows from the next sample).
+    pub lower: Option<[f64; 6]>,
     /// Upper bound c_u ρ of the same check.
-    pub upper: [f64; 6],
+    pub upper: Option<[f64; 6]>,
     /// z₁ was outside `(lower, upper)` at this sample (active followers only).
     pub bound_violation: bool,
     /// Sliding variable s.
-    pub s: [f64; 6],
+    pub s: Option<[f64; 6]>,
     /// Continuous control demand u, body frame.
     pub u: [f64; 6],
     /// Held (event-triggered) command τ before saturation, body frame.
     pub tau_cmd: [f64; 6],
     /// Actuator output τ_act at the sample (saturation and fault applied), body frame.
     pub tau_act: [f64; 6],
-    /// Bit k set when channel k's trigger fired at this sample.
-    pub triggered: u8,
+    /// Channels whose held command is at or past its limit
+    /// ([`saturated`](crate::core::vehicle::actuator::saturated)).
+    pub saturated: [bool; 6],
+    /// Channels whose event trigger fired at this sample.
+    pub triggered: [bool; 6],
     /// Parent id in the tree (0 = leader), None when out of the tree.
     pub parent: Option<u32>,
+    /// In communication.
+    pub comm: bool,
     /// In communication and holding a slot.
     pub active: bool,
+    /// Slot offset relative to the leader, m, NED; None when unassigned.
+    pub slot: Option<[f64; 3]>,
+    /// An actuator fault has begun (its onset is at or before `t`).
+    pub faulted: bool,
     /// Current velocity, m/s, NED.
     pub vc: [f64; 3],
+}
+
+impl VehicleState {
+    /// The trigger channels as bits (bit k for channel k), as the CSV and figures count them.
+    pub fn trigger_bits(&self) -> u8 {
+        self.triggered
+            .iter()
+            .enumerate()
+            .fold(0, |bits, (k, &on)| bits | (u8::from(on) << k))
+    }
 }
 
 /// An entry of the event log: an applied event, or a reconfiguration it caused.
@@ -183,10 +207,10 @@ impl std::fmt::Display for ReconfigurationCause {
     }
 }
 
-/// The latest state of every vehicle, for dashboards and the REST state endpoint.
+/// Every vehicle at the last sample run, for dashboards and the REST state endpoint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
-    /// Simulated time, s.
+    /// Simulated time of the state shown (the last sample run; 0 before the first), s.
     pub t: f64,
     /// Samples done.
     pub step: u64,
@@ -194,45 +218,12 @@ pub struct Snapshot {
     pub total_steps: u64,
     /// Run status.
     pub status: SimStatus,
-    /// Leader pose η_d.
+    /// Leader pose η_d at `t`.
     pub leader: [f64; 6],
-    /// Current velocity, m/s, NED.
+    /// Current velocity at `t`, m/s, NED.
     pub current: [f64; 3],
-    /// One entry per follower, in scenario order.
-    pub vehicles: Vec<VehicleSnapshot>,
-}
-
-/// One follower in a [`Snapshot`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct VehicleSnapshot {
-    /// Follower id.
-    pub id: u32,
-    /// Pose η.
-    pub eta: [f64; 6],
-    /// Body velocity ν.
-    pub v: [f64; 6],
-    /// Actuator output, body frame.
-    pub tau: [f64; 6],
-    /// Channels whose held command is at or past its limit ([`saturated`](crate::core::vehicle::actuator::saturated)).
-    pub saturated: [bool; 6],
-    /// Formation error z₁ (null while out of formation).
-    pub error: Option<[f64; 6]>,
-    /// Lower performance bound.
-    pub lower: Option<[f64; 6]>,
-    /// Upper performance bound.
-    pub upper: Option<[f64; 6]>,
-    /// The error was outside the bound at the last sample (`lower`/`upper` are the bound crossed).
-    pub bound_violation: bool,
-    /// Parent id (0 = leader), null when out of the tree.
-    pub parent: Option<u32>,
-    /// In communication.
-    pub comm: bool,
-    /// Slot offset relative to the leader, null when unassigned.
-    pub slot: Option<[f64; 3]>,
-    /// Channels whose trigger fired at the last sample.
-    pub triggered: [bool; 6],
-    /// An actuator fault is set.
-    pub faulted: bool,
+    /// One entry per follower, in scenario order, all at `t`.
+    pub vehicles: Vec<VehicleState>,
 }
 
 /// Per-follower results (issue 4's `summary.json`).

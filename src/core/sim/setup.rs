@@ -5,7 +5,8 @@ use std::collections::{BTreeMap, VecDeque};
 
 use super::statistics::{Phase, Stats};
 use super::{
-    Follower, LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation, step_for_time,
+    Follower, LogEntry, Reconfiguration, ReconfigurationCause, Sampled, SimStatus, Simulation,
+    arr6, step_for_time,
 };
 use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
@@ -53,6 +54,15 @@ impl Simulation {
             };
             let cfg = spec.controller.as_ref().unwrap_or(&scenario.controller);
             let controller = cfg.build(spec.rho0, spec.tp_s, 0.0, &z1_0[i], &tau_max);
+            // Before the first sample the snapshot shows the initial state; the true
+            // disturbance is first evaluated at that sample.
+            let sampled = Sampled {
+                eta: arr6(&state.eta),
+                v: arr6(&state.v),
+                x2_hat: arr6(&eso.x2_hat),
+                dl_hat: arr6(&eso.dl_hat),
+                dl_true: [0.0; 6],
+            };
             followers.push(Follower {
                 id: spec.id,
                 plant: Plant {
@@ -78,6 +88,7 @@ impl Simulation {
                 z1: Some(z1_0[i]),
                 accel_est: Vector6::zeros(),
                 triggered: [false; 6],
+                sampled,
                 band: settle_band(cfg),
                 stats: Stats {
                     phases: vec![Phase::new(0.0, &z1_0[i])],
@@ -116,6 +127,8 @@ impl Simulation {
             reconfigurations: Vec::new(),
             telemetry: VecDeque::new(),
             fired: Vec::new(),
+            sample_t: 0.0,
+            sample_vc: [0.0; 3],
             warnings: checked.warnings,
             status: SimStatus::Running,
             failed_follower: None,
@@ -124,6 +137,8 @@ impl Simulation {
             scenario,
         };
         sim.set_tree(tree);
+        let vc = sim.current.velocity_ned();
+        sim.sample_vc = [vc[0], vc[1], vc[2]];
         let initial = Reconfiguration {
             t: 0.0,
             cause: ReconfigurationCause::Initial,

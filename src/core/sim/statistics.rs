@@ -3,8 +3,8 @@
 //! saturation, triggers, observer errors), and [`Simulation::summary`].
 
 use super::{
-    Failure, Follower, FollowerSummary, ObserverRms, Outcome, PhaseSummary, SimStatus, Simulation,
-    Summary, TelemetryRow, UnsettledReason, arr6, follower_error,
+    Failure, Follower, FollowerSummary, ObserverRms, Outcome, PhaseSummary, Sampled, SimStatus,
+    Simulation, Summary, UnsettledReason, VehicleState, arr6, follower_error,
 };
 use crate::core::control::ControlDiagnostics;
 use crate::core::math::{Vector3, Vector6};
@@ -105,7 +105,6 @@ impl Simulation {
         let settle = self.scenario.telemetry.observer_settle_s;
         let final_from = self.scenario.duration_s - self.scenario.telemetry.final_window_s;
         let max_rows = self.scenario.telemetry.max_rows;
-        let nan6 = [f64::NAN; 6];
         for f in &mut self.followers {
             f.tau_act = f.plant.actuator_output(&f.tau_sat, t);
             let d = f.plant.external_force(t);
@@ -119,6 +118,13 @@ impl Simulation {
                 &d,
             )
             .map_err(|e| follower_error(f.id, e))?;
+            f.sampled = Sampled {
+                eta: arr6(&f.state.eta),
+                v: arr6(&f.state.v),
+                x2_hat: arr6(&f.eso.x2_hat),
+                dl_hat: arr6(&f.eso.dl_hat),
+                dl_true: arr6(&dl_true),
+            };
             let active = f.active();
             if active {
                 let st = &mut f.stats;
@@ -180,48 +186,63 @@ impl Simulation {
                     st.dl_sq[c] += dl_true[c].powi(2);
                 }
             }
-            if k.is_multiple_of(every) {
-                let diag = f.diag.as_ref();
-                let pick =
-                    |g: fn(&ControlDiagnostics) -> &Vector6| diag.map_or(nan6, |d| arr6(g(d)));
-                let mut bits = 0u8;
-                for c in 0..6 {
-                    if f.triggered[c] {
-                        bits |= 1 << c;
-                    }
-                }
+        }
+        self.sample_t = t;
+        self.sample_vc = [vc[0], vc[1], vc[2]];
+        if k.is_multiple_of(every) {
+            for f in &self.followers {
                 if max_rows > 0 && self.telemetry.len() >= max_rows {
                     self.telemetry.pop_front();
                 }
-                self.telemetry.push_back(TelemetryRow {
-                    t,
-                    vehicle: f.id,
-                    eta: arr6(&f.state.eta),
-                    v: arr6(&f.state.v),
-                    x2_hat: arr6(&f.eso.x2_hat),
-                    dl_true: arr6(&dl_true),
-                    dl_hat: arr6(&f.eso.dl_hat),
-                    z1: f.z1.map_or(nan6, |z| arr6(&z)),
-                    rho: pick(|d| &d.rho),
-                    lower: pick(|d| &d.lower),
-                    upper: pick(|d| &d.upper),
-                    bound_violation: diag.is_some_and(|d| d.bound_violation),
-                    s: pick(|d| &d.s),
-                    u: arr6(&f.u),
-                    tau_cmd: arr6(&f.tau_cmd),
-                    tau_act: arr6(&f.tau_act),
-                    triggered: bits,
-                    parent: if active {
-                        self.tree.parent_of(f.id)
-                    } else {
-                        None
-                    },
-                    active,
-                    vc: [vc[0], vc[1], vc[2]],
-                });
+                let row = self.vehicle_state(f);
+                self.telemetry.push_back(row);
             }
         }
         Ok(())
+    }
+
+    /// Follower `f` at the last sample run: its telemetry row, and its entry in the snapshot.
+    pub(super) fn vehicle_state(&self, f: &Follower) -> VehicleState {
+        let t = self.sample_t;
+        let diag = f.diag.as_ref();
+        let pick = |g: fn(&ControlDiagnostics) -> &Vector6| diag.map(|d| arr6(g(d)));
+        let active = f.active();
+        let s = &f.sampled;
+        VehicleState {
+            t,
+            vehicle: f.id,
+            eta: s.eta,
+            v: s.v,
+            x2_hat: s.x2_hat,
+            dl_true: s.dl_true,
+            dl_hat: s.dl_hat,
+            z1: f.z1.map(|z| arr6(&z)),
+            rho: pick(|d| &d.rho),
+            lower: pick(|d| &d.lower),
+            upper: pick(|d| &d.upper),
+            bound_violation: diag.is_some_and(|d| d.bound_violation),
+            s: pick(|d| &d.s),
+            u: arr6(&f.u),
+            tau_cmd: arr6(&f.tau_cmd),
+            tau_act: arr6(&f.tau_act),
+            saturated: f.plant.actuators.saturated(&f.tau_cmd),
+            triggered: f.triggered,
+            parent: if active {
+                self.tree.parent_of(f.id)
+            } else {
+                None
+            },
+            comm: f.comm,
+            active,
+            slot: f.slot,
+            faulted: f
+                .plant
+                .actuators
+                .fault
+                .as_ref()
+                .is_some_and(|fl| fl.onset_s <= t),
+            vc: self.sample_vc,
+        }
     }
 
     /// Settling of one phase: the time after its start at which every channel was back inside
