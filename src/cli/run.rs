@@ -188,12 +188,12 @@ pub fn telemetry_header() -> String {
     h
 }
 
-fn num(out: &mut String, x: f64) {
-    // Shortest round-trip form, so the CSV carries every bit; a non-finite value stays empty.
+fn num(out: &mut String, digits: &mut ryu::Buffer, x: f64) {
+    // Shortest round-trip form (Ryū), so the CSV carries every bit at a fraction of the cost
+    // of `Display`; a non-finite value stays empty.
+    out.push(',');
     if x.is_finite() {
-        let _ = write!(out, ",{x}");
-    } else {
-        out.push(',');
+        out.push_str(digits.format_finite(x));
     }
 }
 
@@ -204,23 +204,25 @@ pub fn write_telemetry_csv<'a>(
 ) -> std::io::Result<()> {
     writeln!(w, "{}", telemetry_header())?;
     let mut line = String::with_capacity(2048);
+    let mut digits = ryu::Buffer::new();
     for r in rows {
         line.clear();
-        let _ = write!(line, "{},{}", r.t, r.vehicle);
+        line.push_str(digits.format_finite(r.t));
+        let _ = write!(line, ",{}", r.vehicle);
         for group in [&r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat] {
             for x in group {
-                num(&mut line, *x);
+                num(&mut line, &mut digits, *x);
             }
         }
         for group in [&r.z1, &r.rho, &r.lower, &r.upper, &r.s] {
             match group {
-                Some(xs) => xs.iter().for_each(|x| num(&mut line, *x)),
+                Some(xs) => xs.iter().for_each(|x| num(&mut line, &mut digits, *x)),
                 None => line.push_str(",,,,,,"),
             }
         }
         for group in [&r.u, &r.tau_cmd, &r.tau_act] {
             for x in group {
-                num(&mut line, *x);
+                num(&mut line, &mut digits, *x);
             }
         }
         for on in r.triggered {
@@ -234,12 +236,12 @@ pub fn write_telemetry_csv<'a>(
         }
         let _ = write!(line, ",{}", r.active as u8);
         for x in r.vc {
-            num(&mut line, x);
+            num(&mut line, &mut digits, x);
         }
         let _ = write!(line, ",{}", r.bound_violation as u8);
         let _ = write!(line, ",{},{}", u8::from(r.comm), u8::from(r.faulted));
         match r.slot {
-            Some(slot) => slot.iter().for_each(|x| num(&mut line, *x)),
+            Some(slot) => slot.iter().for_each(|x| num(&mut line, &mut digits, *x)),
             None => line.push_str(",,,"),
         }
         for on in r.saturated {

@@ -257,3 +257,53 @@ fn scenario_command_lists_presets_with_their_descriptions() {
         assert!(line.ends_with(description), "{line}");
     }
 }
+
+/// telemetry.csv carries every bit: each cell parses back to the very f64 of the row (an empty
+/// cell where the value does not apply), and flags read 0/1.
+#[test]
+fn telemetry_csv_round_trips_every_number_bit_for_bit() {
+    let mut s = auvswarm::core::scenario::paper();
+    s.duration_s = 0.5;
+    let mut sim = auvswarm::core::sim::Simulation::new(s, None).unwrap();
+    sim.run_to_end();
+    let mut out = Vec::new();
+    auvswarm::cli::run::write_telemetry_csv(&mut out, sim.telemetry().iter()).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<_> = sim.telemetry().iter().collect();
+    let mut cells_checked = 0;
+    for (line, r) in lines.zip(&rows) {
+        let cells: Vec<&str> = line.split(',').collect();
+        assert_eq!(cells.len(), header.len());
+        let cell = |name: &str| cells[header.iter().position(|h| *h == name).unwrap()];
+        let same = |name: &str, x: Option<f64>| match x {
+            Some(x) => assert_eq!(
+                cell(name).parse::<f64>().unwrap().to_bits(),
+                x.to_bits(),
+                "{name}"
+            ),
+            None => assert_eq!(cell(name), "", "{name}"),
+        };
+        same("t", Some(r.t));
+        for k in 0..6 {
+            same(["x", "y", "z", "phi", "theta", "psi"][k], Some(r.eta[k]));
+            same(&format!("dl_hat_{}", k + 1), Some(r.dl_hat[k]));
+            same(&format!("z1_{}", k + 1), r.z1.map(|z| z[k]));
+            same(&format!("rho_{}", k + 1), r.rho.map(|z| z[k]));
+            same(&format!("tau_cmd_{}", k + 1), Some(r.tau_cmd[k]));
+            assert_eq!(
+                cell(&format!("trig_{}", k + 1)),
+                if r.triggered[k] { "1" } else { "0" }
+            );
+            assert_eq!(
+                cell(&format!("sat_{}", k + 1)),
+                if r.saturated[k] { "1" } else { "0" }
+            );
+            cells_checked += 7;
+        }
+        assert_eq!(cell("faulted"), if r.faulted { "1" } else { "0" });
+    }
+    assert_eq!(text.lines().count(), rows.len() + 1);
+    assert!(cells_checked > 1000);
+}
