@@ -5,6 +5,7 @@ mod control_config;
 mod control_performance;
 mod engine_convergence;
 mod engine_paper;
+mod engine_parallel;
 mod engine_report;
 mod golden;
 mod graph_hungarian;

@@ -33,6 +33,7 @@ mod stepping;
 
 pub use crate::core::scenario::step_for_time;
 pub use output::*;
+pub use stepping::PARALLEL_FOLLOWERS;
 
 use statistics::Stats;
 

@@ -1,14 +1,17 @@
 //! The sample's two stages: control of every follower in tree order, parents first (MODEL §5),
 //! then plant and observer integrated together over the sample with n_sub RK4 sub-steps under
-//! the held command (MODEL §7).
+//! the held command (MODEL §7), shared among threads for large swarms (the followers do not
+//! interact within a sample, so the result does not depend on it).
 
-use super::{Failure, Simulation, TriggerFiring, follower_error};
+use rayon::prelude::*;
+
+use super::{Failure, Follower, Simulation, TriggerFiring, follower_error};
 use crate::core::control::FollowerSignals;
 use crate::core::error::SimError;
 use crate::core::formation::{LEADER, formation_error};
 use crate::core::integrate::rk4_step;
 use crate::core::math::{Vector3, Vector6};
-use crate::core::observer::EsoState;
+use crate::core::observer::{EsoParams, EsoState};
 use crate::core::scenario::LostBehaviour;
 use crate::core::vehicle::PlantState;
 use crate::core::vehicle::kinematics::Pose;
@@ -122,62 +125,82 @@ impl Simulation {
     pub(super) fn integrate(&mut self, t: f64, vc: &Vector3) -> Result<(), Failure> {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
-        let h = self.h;
-        let eso_params = &self.eso_params;
-        for f in &mut self.followers {
-            let mut y = OdeState {
-                plant: f.state,
-                eso: f.eso,
-            };
-            let (plant, nominal, tau_sat, eso_t0) = (&f.plant, &f.nominal, f.tau_sat, f.eso_t0);
-            let m_inv_tau = nominal.mass_inv() * tau_sat;
-            for j in 0..n_sub {
-                let tj = t + j as f64 * h;
-                rk4_step(
-                    |ts, y: &OdeState| {
-                        // The observer measures x1 = η, so plant and observer share the pose.
-                        let x1 = y.plant.eta;
-                        let pose = Pose::new(&x1)?;
-                        let plant = plant.derivative_at(ts, &pose, &y.plant, &tau_sat, &vc);
-                        let (f_hat, g_tau) =
-                            nominal.earth_f_and_g_tau(&pose, &y.eso.x2_hat, &m_inv_tau);
-                        let eso = eso_params.derivative(ts - eso_t0, &x1, &y.eso, &f_hat, &g_tau);
-                        Ok(OdeState { plant, eso })
-                    },
-                    tj,
-                    h,
-                    &mut y,
-                )
-                .map_err(|e| follower_error(f.id, e))?;
-            }
-            if !(y
-                .plant
-                .eta
-                .iter()
-                .chain(y.plant.v.iter())
-                .all(|x| x.is_finite()))
-            {
-                return Err(follower_error(
-                    f.id,
-                    SimError::Diverged("non-finite vehicle state".into()),
-                ));
-            }
-            if !(y
-                .eso
-                .x1_hat
-                .iter()
-                .chain(y.eso.x2_hat.iter())
-                .chain(y.eso.dl_hat.iter())
-                .all(|x| x.is_finite()))
-            {
-                return Err(follower_error(
-                    f.id,
-                    SimError::Diverged("non-finite observer state".into()),
-                ));
-            }
-            f.state = y.plant;
-            f.eso = y.eso;
+        let (h, eso_params) = (self.h, &self.eso_params);
+        let one = |f: &mut Follower| integrate_follower(f, t, h, n_sub, eso_params, &vc);
+        if self.followers.len() < PARALLEL_FOLLOWERS {
+            return self.followers.iter_mut().try_for_each(one);
         }
-        Ok(())
+        // Followers do not interact over [t, t + Ts): each integrates alone, bit for bit as
+        // in the serial loop, and the first failure in scenario order is the one reported.
+        let results: Vec<Result<(), Failure>> = self.followers.par_iter_mut().map(one).collect();
+        results.into_iter().collect()
     }
+}
+
+/// From this many followers the plant and observer integration of a sample is shared among
+/// threads (below it, the work of a sample is too small to pay for the hand-off).
+pub const PARALLEL_FOLLOWERS: usize = 32;
+
+/// One follower's plant and observer over [t, t + Ts): `n_sub` RK4 steps of `h`.
+fn integrate_follower(
+    f: &mut Follower,
+    t: f64,
+    h: f64,
+    n_sub: u32,
+    eso_params: &EsoParams,
+    vc: &Vector3,
+) -> Result<(), Failure> {
+    let vc = *vc;
+    let mut y = OdeState {
+        plant: f.state,
+        eso: f.eso,
+    };
+    let (plant, nominal, tau_sat, eso_t0) = (&f.plant, &f.nominal, f.tau_sat, f.eso_t0);
+    let m_inv_tau = nominal.mass_inv() * tau_sat;
+    for j in 0..n_sub {
+        let tj = t + j as f64 * h;
+        rk4_step(
+            |ts, y: &OdeState| {
+                // The observer measures x1 = η, so plant and observer share the pose.
+                let x1 = y.plant.eta;
+                let pose = Pose::new(&x1)?;
+                let plant = plant.derivative_at(ts, &pose, &y.plant, &tau_sat, &vc);
+                let (f_hat, g_tau) = nominal.earth_f_and_g_tau(&pose, &y.eso.x2_hat, &m_inv_tau);
+                let eso = eso_params.derivative(ts - eso_t0, &x1, &y.eso, &f_hat, &g_tau);
+                Ok(OdeState { plant, eso })
+            },
+            tj,
+            h,
+            &mut y,
+        )
+        .map_err(|e| follower_error(f.id, e))?;
+    }
+    if !(y
+        .plant
+        .eta
+        .iter()
+        .chain(y.plant.v.iter())
+        .all(|x| x.is_finite()))
+    {
+        return Err(follower_error(
+            f.id,
+            SimError::Diverged("non-finite vehicle state".into()),
+        ));
+    }
+    if !(y
+        .eso
+        .x1_hat
+        .iter()
+        .chain(y.eso.x2_hat.iter())
+        .chain(y.eso.dl_hat.iter())
+        .all(|x| x.is_finite()))
+    {
+        return Err(follower_error(
+            f.id,
+            SimError::Diverged("non-finite observer state".into()),
+        ));
+    }
+    f.state = y.plant;
+    f.eso = y.eso;
+    Ok(())
 }
