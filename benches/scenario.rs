@@ -1,5 +1,7 @@
-//! Whole-scenario benchmarks (issue 4 performance goal): the paper scenario end to end,
-//! and the cost per sample of generated swarms of 5, 20 and 100 followers.
+//! Whole-scenario benchmarks: the paper scenario end to end, the cost per sample of generated
+//! swarms of 5, 20, 100 and 1000 followers, and the CLI's output writing (telemetry.csv alone,
+//! and every output file). `cargo run --release --example timings` prints the same figures as
+//! one table.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -24,7 +26,7 @@ fn paper_scenario(c: &mut Criterion) {
 fn swarm_per_sample(c: &mut Criterion) {
     let mut g = c.benchmark_group("swarm_100_samples");
     g.sample_size(10);
-    for n in [5usize, 20, 100] {
+    for n in [5usize, 20, 100, 1000] {
         g.throughput(Throughput::Elements(100 * n as u64));
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
             b.iter_batched(
@@ -46,5 +48,25 @@ fn swarm_per_sample(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, paper_scenario, swarm_per_sample);
+fn outputs(c: &mut Criterion) {
+    let mut sim = Simulation::new(scenario::paper(), Some(1)).unwrap();
+    sim.run_to_end();
+    let summary = sim.summary();
+    let mut g = c.benchmark_group("cli_outputs");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(sim.telemetry().len() as u64));
+    g.bench_function("telemetry_csv_paper", |b| {
+        b.iter(|| {
+            let mut sink = std::io::sink();
+            auvswarm::cli::run::write_telemetry_csv(&mut sink, sim.telemetry().iter()).unwrap();
+        })
+    });
+    let dir = tempfile::tempdir().unwrap();
+    g.bench_function("all_outputs_paper", |b| {
+        b.iter(|| auvswarm::cli::run::write_outputs(dir.path(), &sim, &summary).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, paper_scenario, swarm_per_sample, outputs);
 criterion_main!(benches);
