@@ -14,5 +14,6 @@ mod plant_dynamics;
 mod plant_earth;
 mod plant_environment;
 mod plant_kinematics;
+mod scenario_swarm;
 mod summary_honest;
 mod vehicle_state;

@@ -1,5 +1,5 @@
 //! Scenario description: serde types, validation with field-naming errors, and the
-//! built-in presets (`paper`, `paper-literal`; MODEL §6, §9).
+//! built-in presets (`paper`, `paper-literal`; MODEL §6, §9; the generated `swarm`).
 //!
 //! Every choice the paper leaves open is a field here (see `docs/deviations.md`).
 //!
@@ -7,7 +7,8 @@
 //! limits; `parts` the types a scenario is made of (followers, leader, tree, reconfiguration,
 //! telemetry); `events` the events of a run, their checks, the slot-place rule and the sample
 //! an event applies at; `validate` the field checks, warnings and the initial formation;
-//! `presets` the built-in scenarios and the generated swarm. A new scenario field touches
+//! `presets` the built-in scenarios, their parameters and the one builder from them;
+//! `swarm` the generated swarm's layouts and parameter checks. A new scenario field touches
 //! its type (here or in `parts`), its check in `validate` and its preset value in `presets`.
 
 use serde::{Deserialize, Serialize};
@@ -23,6 +24,7 @@ pub use crate::core::formation::CostMetric;
 mod events;
 mod parts;
 mod presets;
+mod swarm;
 mod validate;
 
 pub use events::{
@@ -33,7 +35,14 @@ pub use parts::{
     FollowerSpec, InitialState, LeaderReference, LostBehaviour, ReconfigurationParams,
     TelemetryParams, TreeSpec,
 };
-pub use presets::{PRESETS, paper, paper_literal, preset, preset_description, swarm};
+pub use presets::{
+    PRESETS, PresetParams, build_preset, paper, paper_literal, preset, preset_description,
+    preset_parameters,
+};
+pub use swarm::{
+    DEFAULT_SWARM_FOLLOWERS, DEFAULT_SWARM_SPACING_M, MAX_SWARM_SPACING_M,
+    MAX_SWARM_START_OFFSET_M, MIN_SWARM_SPACING_M, SwarmLayout, SwarmParams, swarm, swarm_slots,
+};
 pub use validate::{Checked, Warning, check_finite};
 
 /// Largest number of followers a scenario may have.

@@ -1,20 +1,25 @@
-//! The built-in presets (`paper`, `paper-literal`; MODEL §6, §9) and the generated swarm.
+//! The built-in presets (`paper`, `paper-literal`; MODEL §6, §9; the generated `swarm`),
+//! the parameters each takes and the one place that builds a preset from them.
 
 use std::collections::BTreeMap;
 
+use serde::Deserialize;
+
 use crate::core::control::ControllerConfig;
+use crate::core::error::SimError;
 use crate::core::observer::EsoParams;
 use crate::core::vehicle::actuator::ActuatorFault;
 use crate::core::vehicle::current::{CurrentDiscretisation, CurrentParams};
 use crate::core::vehicle::params::VehicleParams;
 
+use super::swarm::{SwarmLayout, SwarmParams, check_followers, swarm};
 use super::{
     Event, FollowerSpec, InitialState, LeaderReference, ReconfigurationParams, Scenario,
     ScheduledEvent, TelemetryParams, TreeSpec,
 };
 
 /// Names of the built-in presets, in the order `auvswarm scenario` lists them.
-pub const PRESETS: &[&str] = &["paper", "paper-literal"];
+pub const PRESETS: &[&str] = &["paper", "paper-literal", "swarm"];
 
 /// One line per preset, for `auvswarm scenario` and `GET /v1/presets`.
 pub fn preset_description(name: &str) -> Option<&'static str> {
@@ -25,17 +30,117 @@ pub fn preset_description(name: &str) -> Option<&'static str> {
         "paper-literal" => Some(
             "The paper scenario with the printed gains, rho0 and trigger; expected to break its bounds.",
         ),
+        "swarm" => Some(
+            "A generated swarm with the paper's vehicle, controller and observer, no events and a Prim tree, each follower starting off its slot; 100 s. Parameters: followers (1 to 1000, default 10), layout (grid, line, wedge or ring; default grid), spacing (m between neighbouring slots, 0.01 to 10000, default 4), seed (default 1).",
+        ),
         _ => None,
     }
 }
 
-/// Looks a preset up by name.
+/// The parameters `name` takes (every preset takes `seed`, the scenario's seed).
+pub fn preset_parameters(name: &str) -> &'static [&'static str] {
+    match name {
+        "swarm" => &["followers", "layout", "spacing", "seed"],
+        _ => &["seed"],
+    }
+}
+
+/// Looks a preset up by name, with its parameters at their defaults.
 pub fn preset(name: &str) -> Option<Scenario> {
     match name {
         "paper" => Some(paper()),
         "paper-literal" => Some(paper_literal()),
+        "swarm" => Some(swarm(SwarmParams::default().followers)),
         _ => None,
     }
+}
+
+/// A preset's parameters as a surface gives them (CLI flags, a query string, beside
+/// `preset` in a request body); each left out is the preset's default.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PresetParams {
+    /// Number of followers (`swarm`).
+    #[serde(default)]
+    pub followers: Option<u64>,
+    /// Layout name: grid, line, wedge or ring (`swarm`).
+    #[serde(default)]
+    pub layout: Option<String>,
+    /// Distance between neighbouring slots, m (`swarm`).
+    #[serde(default)]
+    pub spacing: Option<f64>,
+    /// The scenario's seed (every preset).
+    #[serde(default)]
+    pub seed: Option<u64>,
+}
+
+impl PresetParams {
+    /// The names of the parameters given, in the order the struct declares them.
+    pub fn given(&self) -> Vec<&'static str> {
+        [
+            ("followers", self.followers.is_some()),
+            ("layout", self.layout.is_some()),
+            ("spacing", self.spacing.is_some()),
+            ("seed", self.seed.is_some()),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect()
+    }
+}
+
+/// Builds preset `name` with `params`: the one place that says which preset takes which
+/// parameter and checks their values. Errors name the parameter (`followers`, `layout`,
+/// `spacing`) or, for an unknown name, `preset`.
+pub fn build_preset(name: &str, params: &PresetParams) -> Result<Scenario, SimError> {
+    let Some(mut scenario) = preset(name) else {
+        let shown: String = name.chars().take(64).collect();
+        return Err(SimError::invalid(
+            "preset",
+            format!("unknown preset {shown:?} (known: {})", PRESETS.join(", ")),
+        ));
+    };
+    let takes = preset_parameters(name);
+    if let Some(p) = params.given().into_iter().find(|p| !takes.contains(p)) {
+        let owners: Vec<&str> = PRESETS
+            .iter()
+            .copied()
+            .filter(|other| preset_parameters(other).contains(&p))
+            .collect();
+        return Err(SimError::invalid(
+            p,
+            format!(
+                "the {name} preset does not take {p} (it takes {}; {p} is a parameter of {})",
+                takes.join(", "),
+                owners.join(", ")
+            ),
+        ));
+    }
+    if name == "swarm" {
+        let defaults = SwarmParams::default();
+        let followers = match params.followers {
+            Some(n) => {
+                check_followers(n)?;
+                n as usize
+            }
+            None => defaults.followers,
+        };
+        let layout = match &params.layout {
+            Some(text) => SwarmLayout::parse(text)?,
+            None => defaults.layout,
+        };
+        return SwarmParams {
+            followers,
+            layout,
+            spacing_m: params.spacing.unwrap_or(defaults.spacing_m),
+            seed: params.seed.unwrap_or(defaults.seed),
+        }
+        .scenario();
+    }
+    if let Some(seed) = params.seed {
+        scenario.seed = seed;
+    }
+    Ok(scenario)
 }
 
 /// The paper's scenario (sec. 4.1, MODEL §6) with every [choice] and [deviation] of MODEL.md.
@@ -136,43 +241,6 @@ pub fn paper() -> Scenario {
         ],
         telemetry: TelemetryParams::default(),
     }
-}
-
-/// A generated swarm of `n` followers on a square lattice behind the leader (4 m spacing),
-/// each starting 1 m off its slot, with the paper's vehicle, controller and current and a
-/// Prim tree; for scaling studies.
-pub fn swarm(n: usize) -> Scenario {
-    let mut s = paper();
-    s.name = format!("swarm-{n}");
-    s.events.clear();
-    s.tree = TreeSpec::Prim;
-    let side = (n as f64).sqrt().ceil() as usize;
-    let (eta_d, _, _) = LeaderReference::default().evaluate(0.0);
-    s.followers = (0..n)
-        .map(|i| {
-            let slot = [
-                4.0 * (i % side) as f64 - 2.0 * (side - 1) as f64,
-                4.0 * (1 + i / side) as f64,
-                0.0,
-            ];
-            let mut eta = [0.0; 6];
-            for c in 0..3 {
-                eta[c] = eta_d[c] + slot[c] + if c == i % 3 { 1.0 } else { 0.0 };
-            }
-            eta[3] = eta_d[3];
-            FollowerSpec {
-                id: i as u32 + 1,
-                slot,
-                initial: InitialState { eta, v: [0.0; 6] },
-                rho0: 3.0,
-                tp_s: 8.0,
-                fault: None,
-                vehicle: None,
-                controller: None,
-            }
-        })
-        .collect();
-    s
 }
 
 /// The paper's scenario with the printed gains, ρ0 and trigger (expected to break its bounds; MODEL §9).
