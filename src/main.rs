@@ -45,6 +45,9 @@ enum Command {
     Run {
         /// Preset name or scenario file.
         scenario: String,
+        /// The swarm preset's parameters.
+        #[command(flatten)]
+        preset: auvswarm::cli::PresetArgs,
         /// Output directory for telemetry.csv, events.json, summary.json and the figures.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -68,6 +71,12 @@ enum Command {
     Scenario {
         /// Preset name.
         name: Option<String>,
+        /// The swarm preset's parameters.
+        #[command(flatten)]
+        preset: auvswarm::cli::PresetArgs,
+        /// The scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
     },
 }
 
@@ -91,6 +100,7 @@ fn main() {
         }
         Some(Command::Run {
             scenario,
+            preset,
             out,
             controller,
             seed,
@@ -100,6 +110,7 @@ fn main() {
         }) => {
             let opts = auvswarm::cli::run::RunOptions {
                 scenario,
+                preset: preset.params(None),
                 out,
                 controller,
                 seed,
@@ -115,7 +126,9 @@ fn main() {
                 }
             }
         }
-        Some(Command::Scenario { name }) => auvswarm::cli::run::scenario_command(name.as_deref()),
+        Some(Command::Scenario { name, preset, seed }) => {
+            auvswarm::cli::run::scenario_command(name.as_deref(), &preset.params(seed))
+        }
     };
     std::process::exit(code);
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 
 use crate::core::control::ControllerConfig;
-use crate::core::scenario::{self, Scenario};
+use crate::core::scenario::{self, PresetParams, Scenario};
 use crate::core::sim::{Simulation, Summary, VehicleState};
 
 /// Options of `auvswarm run`.
@@ -17,6 +17,8 @@ use crate::core::sim::{Simulation, Summary, VehicleState};
 pub struct RunOptions {
     /// A preset name or a scenario file.
     pub scenario: String,
+    /// The preset's parameters (a file takes none; the seed is `seed` below).
+    pub preset: PresetParams,
     /// Output directory (created if missing).
     pub out: PathBuf,
     /// Replace the scenario's controller by this one's defaults (`ppfntsmc`, `ftitsmc`).
@@ -31,10 +33,13 @@ pub struct RunOptions {
     pub mcap: Option<PathBuf>,
 }
 
-/// Loads a scenario from a preset name or a JSON file.
-pub fn load_scenario(name_or_path: &str) -> anyhow::Result<Scenario> {
-    if let Some(s) = scenario::preset(name_or_path) {
-        return Ok(s);
+/// Loads a scenario from a preset name (built with `params`) or a JSON file (which takes none).
+pub fn load_scenario(name_or_path: &str, params: &PresetParams) -> anyhow::Result<Scenario> {
+    if scenario::PRESETS.contains(&name_or_path) {
+        return scenario::build_preset(name_or_path, params).map_err(super::flag_error);
+    }
+    if let Some(flag) = params.given().first() {
+        bail!("--{flag}: {name_or_path} is not a preset, and only a preset takes --{flag}");
     }
     let path = Path::new(name_or_path);
     if !path.exists() {
@@ -102,7 +107,7 @@ pub fn simulate(mut sim: Simulation, quiet: bool) -> (Simulation, f64) {
 
 /// `auvswarm run`: returns the process exit status.
 pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
-    let mut scenario = load_scenario(&opts.scenario)?;
+    let mut scenario = load_scenario(&opts.scenario, &opts.preset)?;
     if let Some(name) = &opts.controller {
         scenario.controller = controller_by_name(name)?;
     }
@@ -350,10 +355,17 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
     out
 }
 
-/// `auvswarm scenario [NAME]`: prints a preset as JSON (or lists them).
-pub fn scenario_command(name: Option<&str>) -> i32 {
+/// `auvswarm scenario [NAME]`: prints a preset built with `params` as JSON (or, without a
+/// name and parameters, lists the presets).
+pub fn scenario_command(name: Option<&str>, params: &PresetParams) -> i32 {
     match name {
         None => {
+            if let Some(flag) = params.given().first() {
+                eprintln!(
+                    "scenario: --{flag} needs a preset name (auvswarm scenario swarm --{flag} ...)"
+                );
+                return super::EXIT_BAD_INPUT;
+            }
             let width = scenario::PRESETS.iter().map(|p| p.len()).max().unwrap_or(0);
             for p in scenario::PRESETS {
                 let description = scenario::preset_description(p).unwrap_or("");
@@ -361,19 +373,23 @@ pub fn scenario_command(name: Option<&str>) -> i32 {
             }
             0
         }
-        Some(n) => match scenario::preset(n) {
-            Some(s) => {
+        Some(n) if !scenario::PRESETS.contains(&n) => {
+            eprintln!(
+                "scenario: unknown preset {n:?} (known: {})",
+                scenario::PRESETS.join(", ")
+            );
+            super::EXIT_BAD_INPUT
+        }
+        Some(n) => match scenario::build_preset(n, params) {
+            Ok(s) => {
                 println!(
                     "{}",
                     serde_json::to_string_pretty(&s).expect("scenarios serialise")
                 );
                 0
             }
-            None => {
-                eprintln!(
-                    "scenario: unknown preset {n:?} (known: {})",
-                    scenario::PRESETS.join(", ")
-                );
+            Err(e) => {
+                eprintln!("scenario: {}", super::flag_error(e));
                 super::EXIT_BAD_INPUT
             }
         },

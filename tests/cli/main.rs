@@ -4,3 +4,4 @@ mod cli_run;
 mod graph_cli;
 mod plots;
 mod recording;
+mod swarm_cli;
