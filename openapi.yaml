@@ -214,7 +214,7 @@ paths:
     get:
       operationId: list_presets
       summary: Built-in scenario presets
-      description: "The presets `POST /v1/sessions` takes as `{\"preset\": name}`, with a line each."
+      description: "The presets `POST /v1/sessions` takes as `{\"preset\": name}`, with a line each and the parameters each takes (every preset takes `seed`; `swarm` also `followers`, `layout` and `spacing`)."
       tags: [sessions]
       responses:
         "200":
@@ -234,6 +234,10 @@ paths:
       description: |
         `{"scenario": {...}}` — exactly a `POST /v1/sessions` body, so a dashboard can fetch a
         preset, edit it and create a session from it. Unknown names are 404 `not_found`.
+        The query gives the preset's parameters (`GET /v1/presets` lists which preset takes
+        which; each left out is its default): `/v1/presets/swarm?followers=100&layout=ring`.
+        An unknown parameter, a parameter the preset does not take (`paper?followers=3`) or a
+        value out of range is 400 `bad_request` naming the parameter and what it takes.
       tags: [sessions]
       parameters:
         - name: name
@@ -242,6 +246,28 @@ paths:
           schema:
             type: string
           example: paper
+        - name: followers
+          in: query
+          description: "`swarm`: the number of followers."
+          schema:
+            $ref: "#/components/schemas/SwarmFollowers"
+        - name: layout
+          in: query
+          description: "`swarm`: how the slots are arranged."
+          schema:
+            $ref: "#/components/schemas/SwarmLayout"
+        - name: spacing
+          in: query
+          description: "`swarm`: the distance between neighbouring slots, m."
+          schema:
+            $ref: "#/components/schemas/SwarmSpacing"
+        - name: seed
+          in: query
+          description: The scenario's seed (every preset).
+          schema:
+            type: integer
+            minimum: 0
+            maximum: 18446744073709551615
       responses:
         "200":
           description: The scenario.
@@ -249,6 +275,8 @@ paths:
             application/json:
               schema:
                 $ref: "#/components/schemas/PresetResponse"
+        "400":
+          $ref: "#/components/responses/Error"
         "401":
           $ref: "#/components/responses/Error"
         "404":
@@ -261,8 +289,11 @@ paths:
       summary: Create a simulation session
       description: |
         Give exactly one source: `scenario` (a complete scenario, see `api/scenarios/README.md`),
-        `preset` (a name from `GET /v1/presets`) or `replay` (the `replay` of
-        `GET /v1/sessions/{id}/export`, which reproduces that run bit for bit). Optional:
+        `preset` (a name from `GET /v1/presets`, with its parameters beside it:
+        `{"preset": "swarm", "followers": 100, "layout": "ring", "spacing": 5}`) or `replay`
+        (the `replay` of `GET /v1/sessions/{id}/export`, which reproduces that run bit for
+        bit). A preset parameter out of range, or one the preset does not take, is 422
+        `invalid_input` naming it (`followers: must be between 1 and 1000 (got 0)`). Optional:
         `seed` (overrides the scenario's; not with `replay`), `mode` —
         `{"kind": "realtime", "speed": 1}` (the default; `speed` = simulated seconds per wall
         second) or `{"kind": "fast"}` (as fast as the CPU allows), or the bare names
@@ -276,7 +307,8 @@ paths:
 
         Limits (server flags, defaults in the README): more sessions than `max_sessions` is 429
         `too_many_requests`; more followers than `max_followers` or a longer `duration_s` than
-        `max_duration_s` is 422 `invalid_input` naming the field; a run of more than 50000000
+        `max_duration_s` is 422 `invalid_input` naming the field (`followers` for a swarm
+        preset, `preset.followers` for the others); a run of more than 50000000
         samples (`duration_s / ts_s`) is 422 naming `ts_s` when the sample time is below the
         default 0.01 s and the duration would fit at it, else `duration_s`; bodies over the
         body limit (1 MiB by default) are 413, the message stating the limit. Scenario errors
@@ -298,6 +330,9 @@ paths:
               paper_fast_short:
                 summary: The short forms a curl user writes.
                 value: { "preset": "paper", "mode": "realtime", "speed": 2 }
+              swarm_ring:
+                summary: A generated swarm of 100 followers on a 5 m ring, seed 3, as fast as possible.
+                value: { "preset": "swarm", "followers": 100, "layout": "ring", "spacing": 5, "seed": 3, "mode": "fast" }
       responses:
         "201":
           description: Created; `Location` is the session's URL.
@@ -1378,21 +1413,30 @@ components:
     CreateSessionOptions:
       type: object
       additionalProperties: false
-      description: Exactly one of `scenario`, `preset` or `replay`.
+      description: Exactly one of `scenario`, `preset` or `replay`; the preset parameters (`followers`, `layout`, `spacing`) only beside `preset`.
       oneOf:
         - required: [scenario]
-          not: { anyOf: [{ required: [preset] }, { required: [replay] }] }
+          not: { anyOf: [{ required: [preset] }, { required: [replay] }, { required: [followers] }, { required: [layout] }, { required: [spacing] }] }
         - required: [preset]
           not: { anyOf: [{ required: [scenario] }, { required: [replay] }] }
         - required: [replay]
-          not: { anyOf: [{ required: [scenario] }, { required: [preset] }, { required: [seed] }] }
+          not: { anyOf: [{ required: [scenario] }, { required: [preset] }, { required: [seed] }, { required: [followers] }, { required: [layout] }, { required: [spacing] }] }
       properties:
         scenario:
           $ref: "#/components/schemas/Scenario"
         preset:
           description: A name from `GET /v1/presets`.
           type: string
-          enum: [paper, paper-literal]
+          enum: [paper, paper-literal, swarm]
+        followers:
+          description: "`swarm`: the number of followers (also within the server's `max_followers`, default 200)."
+          $ref: "#/components/schemas/SwarmFollowers"
+        layout:
+          description: "`swarm`: how the slots are arranged."
+          $ref: "#/components/schemas/SwarmLayout"
+        spacing:
+          description: "`swarm`: the distance between neighbouring slots, m."
+          $ref: "#/components/schemas/SwarmSpacing"
         replay:
           $ref: "#/components/schemas/Replay"
         seed:
@@ -1433,12 +1477,39 @@ components:
     PresetInfo:
       type: object
       additionalProperties: false
-      required: [name, description]
+      required: [name, description, parameters]
       properties:
         name:
           type: string
         description:
           type: string
+        parameters:
+          description: The parameters the preset takes, beside `preset` in `POST /v1/sessions` (`seed` is that request's own) or in the query of `GET /v1/presets/{name}`.
+          type: array
+          items:
+            type: string
+            enum: [followers, layout, spacing, seed]
+    SwarmFollowers:
+      description: The number of followers of a generated swarm (default 10).
+      type: integer
+      minimum: 1
+      maximum: 1000
+    SwarmLayout:
+      description: |
+        How a generated swarm's slots are arranged in the leader's horizontal plane, on the
+        +y side (default `grid`). `grid`: a square lattice, rows of ⌈√n⌉ centred on the
+        leader, the first row `spacing` from it; `line`: one row abreast, `spacing` from the
+        leader; `wedge`: a V with the leader at its apex, arms at 45°, `spacing` between
+        neighbours along an arm; `ring`: a circle about the leader, radius the larger of
+        `spacing` and the radius at which neighbours are `spacing` apart. No two slots are
+        closer than `spacing`.
+      type: string
+      enum: [grid, line, wedge, ring]
+    SwarmSpacing:
+      description: The distance between neighbouring slots of a generated swarm, m (default 4).
+      type: number
+      minimum: 0.01
+      maximum: 10000
     PresetListResponse:
       type: object
       additionalProperties: false

@@ -18,4 +18,5 @@ mod replay;
 mod sessions;
 mod shutdown;
 mod stream;
+mod swarm;
 mod truth;

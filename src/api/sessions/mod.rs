@@ -82,21 +82,15 @@ pub async fn create_session(
     // from then on no new session may start.
     ensure_ready(&state)?;
     let prefix = req.source.prefix();
+    // A preset that takes `followers` has its count in the request's own `followers`.
+    let followers_field = match &req.source {
+        Source::Preset { name, .. } => scenario::preset_parameters(name).contains(&"followers"),
+        _ => false,
+    };
     let mut replay_mode = None;
     let (scenario, injected) = match req.source {
         Source::Scenario(s) | Source::Bare(s) => (*s, Vec::new()),
-        Source::Preset(name) => (
-            scenario::preset(&name).ok_or_else(|| {
-                invalid(
-                    "preset",
-                    format!(
-                        "unknown preset {name:?} (known: {})",
-                        scenario::PRESETS.join(", ")
-                    ),
-                )
-            })?,
-            Vec::new(),
-        ),
+        Source::Preset { name, params } => (scenario::build_preset(&name, &params)?, Vec::new()),
         Source::Replay(replay) => {
             if req.seed.is_some() {
                 return Err(invalid(
@@ -128,6 +122,11 @@ pub async fn create_session(
             autostart: req.autostart,
         })
         .map_err(|e| {
+            let e = if followers_field {
+                e.reroot("scenario.followers", "followers")
+            } else {
+                e
+            };
             let e = e.reroot("scenario", prefix);
             let e = if prefix == "replay.scenario" {
                 e.reroot("events", "replay.events")
@@ -354,7 +353,7 @@ pub async fn assign_session_slots(
     }))
 }
 
-/// `GET /v1/presets`: the built-in presets with a line each.
+/// `GET /v1/presets`: the built-in presets with a line each and their parameters.
 pub async fn list_presets() -> ApiJson<PresetListResponse> {
     ApiJson(PresetListResponse {
         presets: scenario::PRESETS
@@ -362,24 +361,33 @@ pub async fn list_presets() -> ApiJson<PresetListResponse> {
             .map(|name| PresetInfo {
                 name,
                 description: scenario::preset_description(name).unwrap_or(""),
+                parameters: scenario::preset_parameters(name),
             })
             .collect(),
     })
 }
 
-/// `GET /v1/presets/{name}`: `{"scenario": ...}`, which `POST /v1/sessions` takes as is.
-pub async fn get_preset(Path(name): Path<String>) -> Result<ApiJson<PresetResponse>, ApiError> {
-    scenario::preset(&name)
+/// `GET /v1/presets/{name}?followers=&layout=&spacing=&seed=`: `{"scenario": ...}` built
+/// with the parameters given, which `POST /v1/sessions` takes as is.
+pub async fn get_preset(
+    Path(name): Path<String>,
+    ApiQuery(params): ApiQuery<scenario::PresetParams>,
+) -> Result<ApiJson<PresetResponse>, ApiError> {
+    if !scenario::PRESETS.contains(&name.as_str()) {
+        let shown: String = name.chars().take(64).collect();
+        return Err(ApiError::new(
+            ErrorCode::NotFound,
+            format!(
+                "no preset {shown:?} (known: {})",
+                scenario::PRESETS.join(", ")
+            ),
+        ));
+    }
+    scenario::build_preset(&name, &params)
         .map(|scenario| ApiJson(PresetResponse { scenario }))
-        .ok_or_else(|| {
-            let shown: String = name.chars().take(64).collect();
-            ApiError::new(
-                ErrorCode::NotFound,
-                format!(
-                    "no preset {shown:?} (known: {})",
-                    scenario::PRESETS.join(", ")
-                ),
-            )
+        .map_err(|e| match e {
+            SimError::Invalid { field, message } => bad_query(&field, message),
+            other => ApiError::from(other),
         })
 }
 

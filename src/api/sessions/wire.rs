@@ -8,7 +8,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::core::de::from_value;
 use crate::core::formation::{SlotAssignment, Tree};
-use crate::core::scenario::{Event, Scenario, ScheduledEvent};
+use crate::core::scenario::{Event, PresetParams, Scenario, ScheduledEvent};
 use crate::core::sim::{LogEntry, Reconfiguration, Snapshot, Summary, VehicleState};
 use crate::session::{Replay, SessionInfo, SessionState};
 
@@ -35,8 +35,14 @@ pub enum Source {
     Scenario(Box<Scenario>),
     /// A bare scenario as the whole body.
     Bare(Box<Scenario>),
-    /// `{"preset": "paper"}`.
-    Preset(String),
+    /// `{"preset": "paper"}`, with the preset's parameters beside it
+    /// (`{"preset": "swarm", "followers": 20}`); the seed is the request's `seed`.
+    Preset {
+        /// The preset's name.
+        name: String,
+        /// Its parameters as sent, for the core to check.
+        params: PresetParams,
+    },
     /// `{"replay": {...}}` from an export.
     Replay(Box<Replay>),
 }
@@ -47,7 +53,7 @@ impl Source {
         match self {
             Source::Scenario(_) => "scenario",
             Source::Bare(_) => "",
-            Source::Preset(_) => "preset",
+            Source::Preset { .. } => "preset",
             Source::Replay(_) => "replay.scenario",
         }
     }
@@ -70,6 +76,12 @@ struct Wrapped {
     speed: Option<f64>,
     #[serde(default = "default_true")]
     autostart: bool,
+    #[serde(default, deserialize_with = "present")]
+    followers: Option<u64>,
+    #[serde(default, deserialize_with = "present")]
+    layout: Option<String>,
+    #[serde(default, deserialize_with = "present")]
+    spacing: Option<f64>,
 }
 
 /// The keys that make a body the wrapped form.
@@ -93,9 +105,23 @@ impl<'de> Deserialize<'de> for CreateSessionRequest {
             });
         }
         let w: Wrapped = from_value(serde_json::Value::Object(map)).map_err(D::Error::custom)?;
+        // The seed stays the request's override, the same for every source.
+        let params = PresetParams {
+            followers: w.followers,
+            layout: w.layout,
+            spacing: w.spacing,
+            seed: None,
+        };
+        if w.preset.is_none()
+            && let Some(p) = params.given().first()
+        {
+            return Err(D::Error::custom(format!(
+                r#"{p}: a preset's parameter, taken only beside `preset` ({{"preset": "swarm", "{p}": ...}}), not with `scenario` or `replay`"#
+            )));
+        }
         let source = match (w.scenario, w.preset, w.replay) {
             (Some(s), None, None) => Source::Scenario(s),
-            (None, Some(p), None) => Source::Preset(p),
+            (None, Some(name), None) => Source::Preset { name, params },
             (None, None, Some(r)) => Source::Replay(r),
             _ => {
                 return Err(D::Error::custom(
@@ -297,8 +323,11 @@ pub struct AssignmentResponse {
 pub struct PresetInfo {
     /// Name, as `POST /v1/sessions` takes it in `preset`.
     pub name: &'static str,
-    /// One line saying what it is.
+    /// One line saying what it is, its parameters' ranges and defaults included.
     pub description: &'static str,
+    /// The parameters it takes, beside `preset` in `POST /v1/sessions` or in the query of
+    /// `GET /v1/presets/{name}`.
+    pub parameters: &'static [&'static str],
 }
 
 /// The built-in presets.
