@@ -162,7 +162,7 @@ fn wedge_arms_step_the_spacing_from_the_leader() {
             };
             let d = dist(&f.slot, &before);
             assert!(close(d, spacing), "wedge x{n}: slot {i} is {d} m on");
-            // Arms at 45° to +y, right (even) and left (odd).
+            // Arms at 45° to +y: +x for the even indices, −x for the odd.
             assert!(close(f.slot[0].abs(), f.slot[1]), "{:?}", f.slot);
             assert_eq!(f.slot[0] > 0.0, i % 2 == 0);
         }

@@ -9,8 +9,8 @@
 //! * grid: a square lattice, rows of ⌈√n⌉ centred on the leader's x, the first row at
 //!   y = spacing; nearest neighbours are `spacing` apart along both axes.
 //! * line: one row abreast at y = spacing, centred on the leader's x.
-//! * wedge: a V with the leader at its apex, arms at 45° to +y, filled alternately right
-//!   and left; neighbours along an arm, and the leader and each arm's first slot, are
+//! * wedge: a V with the leader at its apex, arms at 45° to +y, filled on the +x and −x
+//!   arms in turn; neighbours along an arm, and the leader and each arm's first slot, are
 //!   `spacing` apart (the two first slots are √2 · spacing apart).
 //! * ring: a circle about the leader, evenly spaced, radius the larger of `spacing` and the
 //!   radius at which neighbours are `spacing` apart; so neighbours are `spacing` apart from
@@ -40,10 +40,10 @@ pub const MAX_SWARM_START_OFFSET_M: f64 = 1.0;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SwarmLayout {
-    /// A square lattice behind the leader.
+    /// A square lattice on the leader's +y side.
     #[default]
     Grid,
-    /// One row abreast behind the leader.
+    /// One row along x on the leader's +y side.
     Line,
     /// A V with the leader at its apex.
     Wedge,
@@ -228,7 +228,7 @@ fn build(p: &SwarmParams) -> Scenario {
     s
 }
 
-/// A generated swarm of `n` followers on a square lattice behind the leader (4 m spacing),
+/// A generated swarm of `n` followers on a square lattice on the leader's +y side (4 m spacing),
 /// each starting 1 m off its slot, with the paper's vehicle, controller and current and a
 /// Prim tree; for scaling studies. Any `n` is built (0 and more than the core allows give a
 /// scenario validation refuses).
