@@ -6,7 +6,7 @@ pub mod plots;
 pub mod run;
 
 use crate::core::error::SimError;
-use crate::core::scenario::PresetParams;
+use crate::core::scenario::{PRESET_PARAMETERS, PresetParams};
 
 /// Exit status for bad input (the message goes to stderr on one line).
 pub const EXIT_BAD_INPUT: i32 = 2;
@@ -41,9 +41,7 @@ impl PresetArgs {
 /// A preset parameter's error worded for the command line: the parameter as its flag.
 pub fn flag_error(e: SimError) -> anyhow::Error {
     match e {
-        SimError::Invalid { field, message }
-            if ["followers", "layout", "spacing", "seed"].contains(&field.as_str()) =>
-        {
+        SimError::Invalid { field, message } if PRESET_PARAMETERS.contains(&field.as_str()) => {
             anyhow::anyhow!("--{field}: {message}")
         }
         other => anyhow::anyhow!("{other}"),

@@ -193,6 +193,10 @@ pub fn telemetry_header() -> String {
     h
 }
 
+fn flag(out: &mut String, on: bool) {
+    out.push_str(if on { ",1" } else { ",0" });
+}
+
 fn num(out: &mut String, digits: &mut ryu::Buffer, x: f64) {
     // Shortest round-trip form (Ryū), so the CSV carries every bit at a fraction of the cost
     // of `Display`; a non-finite value stays empty.
@@ -231,7 +235,7 @@ pub fn write_telemetry_csv<'a>(
             }
         }
         for on in r.triggered {
-            let _ = write!(line, ",{}", u8::from(on));
+            flag(&mut line, on);
         }
         match r.parent {
             Some(p) => {
@@ -239,18 +243,19 @@ pub fn write_telemetry_csv<'a>(
             }
             None => line.push(','),
         }
-        let _ = write!(line, ",{}", r.active as u8);
+        flag(&mut line, r.active);
         for x in r.vc {
             num(&mut line, &mut digits, x);
         }
-        let _ = write!(line, ",{}", r.bound_violation as u8);
-        let _ = write!(line, ",{},{}", u8::from(r.comm), u8::from(r.faulted));
+        flag(&mut line, r.bound_violation);
+        flag(&mut line, r.comm);
+        flag(&mut line, r.faulted);
         match r.slot {
             Some(slot) => slot.iter().for_each(|x| num(&mut line, &mut digits, *x)),
             None => line.push_str(",,,"),
         }
         for on in r.saturated {
-            let _ = write!(line, ",{}", u8::from(on));
+            flag(&mut line, on);
         }
         writeln!(w, "{line}")?;
     }

@@ -36,8 +36,8 @@ pub use parts::{
     TelemetryParams, TreeSpec,
 };
 pub use presets::{
-    PRESETS, PresetParams, build_preset, paper, paper_literal, preset, preset_description,
-    preset_parameters,
+    PRESET_PARAMETERS, PRESETS, PresetParams, build_preset, paper, paper_literal, preset,
+    preset_description, preset_parameters,
 };
 pub use swarm::{
     DEFAULT_SWARM_FOLLOWERS, DEFAULT_SWARM_SPACING_M, MAX_SWARM_SPACING_M,

@@ -37,10 +37,13 @@ pub fn preset_description(name: &str) -> Option<&'static str> {
     }
 }
 
+/// Every preset parameter a surface may give, in [`PresetParams`]' order.
+pub const PRESET_PARAMETERS: [&str; 4] = ["followers", "layout", "spacing", "seed"];
+
 /// The parameters `name` takes (every preset takes `seed`, the scenario's seed).
 pub fn preset_parameters(name: &str) -> &'static [&'static str] {
     match name {
-        "swarm" => &["followers", "layout", "spacing", "seed"],
+        "swarm" => &PRESET_PARAMETERS,
         _ => &["seed"],
     }
 }
@@ -77,15 +80,17 @@ pub struct PresetParams {
 impl PresetParams {
     /// The names of the parameters given, in the order the struct declares them.
     pub fn given(&self) -> Vec<&'static str> {
-        [
-            ("followers", self.followers.is_some()),
-            ("layout", self.layout.is_some()),
-            ("spacing", self.spacing.is_some()),
-            ("seed", self.seed.is_some()),
-        ]
-        .into_iter()
-        .filter_map(|(name, given)| given.then_some(name))
-        .collect()
+        let given = [
+            self.followers.is_some(),
+            self.layout.is_some(),
+            self.spacing.is_some(),
+            self.seed.is_some(),
+        ];
+        PRESET_PARAMETERS
+            .into_iter()
+            .zip(given)
+            .filter_map(|(name, given)| given.then_some(name))
+            .collect()
     }
 }
 
@@ -93,13 +98,16 @@ impl PresetParams {
 /// parameter and checks their values. Errors name the parameter (`followers`, `layout`,
 /// `spacing`) or, for an unknown name, `preset`.
 pub fn build_preset(name: &str, params: &PresetParams) -> Result<Scenario, SimError> {
-    let Some(mut scenario) = preset(name) else {
+    let unknown = || {
         let shown: String = name.chars().take(64).collect();
-        return Err(SimError::invalid(
+        SimError::invalid(
             "preset",
             format!("unknown preset {shown:?} (known: {})", PRESETS.join(", ")),
-        ));
+        )
     };
+    if !PRESETS.contains(&name) {
+        return Err(unknown());
+    }
     let takes = preset_parameters(name);
     if let Some(p) = params.given().into_iter().find(|p| !takes.contains(p)) {
         let owners: Vec<&str> = PRESETS
@@ -137,6 +145,7 @@ pub fn build_preset(name: &str, params: &PresetParams) -> Result<Scenario, SimEr
         }
         .scenario();
     }
+    let mut scenario = preset(name).ok_or_else(unknown)?;
     if let Some(seed) = params.seed {
         scenario.seed = seed;
     }

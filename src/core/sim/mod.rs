@@ -70,7 +70,8 @@ impl Follower {
     }
 }
 
-/// A follower's state, observer estimates and true lumped disturbance at one sample.
+/// A follower's state, observer estimates, true lumped disturbance and saturated channels at
+/// one sample.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sampled {
     eta: [f64; 6],
@@ -78,6 +79,7 @@ struct Sampled {
     x2_hat: [f64; 6],
     dl_hat: [f64; 6],
     dl_true: [f64; 6],
+    saturated: [bool; 6],
 }
 
 /// A running simulation of one scenario.

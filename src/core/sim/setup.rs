@@ -62,6 +62,7 @@ impl Simulation {
                 x2_hat: arr6(&eso.x2_hat),
                 dl_hat: arr6(&eso.dl_hat),
                 dl_true: [0.0; 6],
+                saturated: [false; 6],
             };
             followers.push(Follower {
                 id: spec.id,

@@ -124,6 +124,7 @@ impl Simulation {
                 x2_hat: arr6(&f.eso.x2_hat),
                 dl_hat: arr6(&f.eso.dl_hat),
                 dl_true: arr6(&dl_true),
+                saturated: f.plant.actuators.saturated(&f.tau_cmd),
             };
             let active = f.active();
             if active {
@@ -138,8 +139,7 @@ impl Simulation {
                     }
                     st.outside = d.bound_violation && !d.bound_restarted;
                 }
-                let saturated = f.plant.actuators.saturated(&f.tau_cmd);
-                for (count, on) in st.saturated.iter_mut().zip(saturated) {
+                for (count, on) in st.saturated.iter_mut().zip(f.sampled.saturated) {
                     *count += u64::from(on);
                 }
                 for c in 0..6 {
@@ -225,7 +225,7 @@ impl Simulation {
             u: arr6(&f.u),
             tau_cmd: arr6(&f.tau_cmd),
             tau_act: arr6(&f.tau_act),
-            saturated: f.plant.actuators.saturated(&f.tau_cmd),
+            saturated: s.saturated,
             triggered: f.triggered,
             parent: if active {
                 self.tree.parent_of(f.id)
@@ -235,12 +235,7 @@ impl Simulation {
             comm: f.comm,
             active,
             slot: f.slot,
-            faulted: f
-                .plant
-                .actuators
-                .fault
-                .as_ref()
-                .is_some_and(|fl| fl.onset_s <= t),
+            faulted: f.plant.actuators.faulted_at(t),
             vc: self.sample_vc,
         }
     }

@@ -132,11 +132,22 @@ impl Simulation {
             }
             return Ok(());
         }
-        let one = |f: &mut Follower| integrate_follower(f, t, h, n_sub, eso_params, &vc);
         // Followers do not interact over [t, t + Ts): each integrates alone, bit for bit as
         // in the serial loop, and the first failure in scenario order is the one reported.
-        let results: Vec<Result<(), Failure>> = self.followers.par_iter_mut().map(one).collect();
-        results.into_iter().collect()
+        let first_failure = self
+            .followers
+            .par_iter_mut()
+            .enumerate()
+            .filter_map(|(i, f)| {
+                integrate_follower(f, t, h, n_sub, eso_params, &vc)
+                    .err()
+                    .map(|e| (i, e))
+            })
+            .min_by_key(|(i, _)| *i);
+        match first_failure {
+            Some((_, e)) => Err(e),
+            None => Ok(()),
+        }
     }
 }
 

@@ -156,6 +156,12 @@ impl Actuators {
         saturated(&arr(tau_cmd), &arr(&self.tau_max))
     }
 
+    /// A fault is set and its onset is at or before `t` (what `faulted` reports).
+    #[inline]
+    pub fn faulted_at(&self, t: f64) -> bool {
+        self.fault.as_ref().is_some_and(|f| f.onset_s <= t)
+    }
+
     /// The fault-time distribution `b_k(t)` (paper eq. 5); zero without a fault.
     #[inline]
     pub fn fault_profile(&self, t: f64) -> Vector6 {
