@@ -1526,6 +1526,26 @@ components:
       properties:
         scenario:
           $ref: "#/components/schemas/Scenario"
+    Integration:
+      description: How plant and observer are integrated over a sample (docs/integration.md). `coupled` (the default) integrates them as one state with `n_sub` RK4 steps; `multirate` integrates the plant with `plant_steps` RK4 steps and the observer with `n_sub` steps of `observer_method` against the interpolated plant pose.
+      type: object
+      additionalProperties: false
+      properties:
+        scheme:
+          type: string
+          enum: [coupled, multirate]
+          default: coupled
+        plant_steps:
+          description: Multirate only. RK4 steps of the plant per sample; must divide `n_sub`.
+          type: integer
+          minimum: 1
+          maximum: 1000
+          default: 1
+        observer_method:
+          description: Multirate only. The observer's Runge-Kutta method.
+          type: string
+          enum: [rk4, rk3]
+          default: rk4
     Scenario:
       description: A complete scenario; every field but `duration_s` and `followers` has a default. See `api/scenarios/README.md`.
       type: object
@@ -1543,10 +1563,12 @@ components:
           type: number
           exclusiveMinimum: 0
         n_sub:
-          description: RK4 sub-steps per sample.
+          description: RK4 sub-steps per sample (of plant and observer; of the observer alone in the multirate scheme).
           type: integer
           minimum: 1
           maximum: 1000
+        integration:
+          $ref: "#/components/schemas/Integration"
         seed:
           type: integer
           minimum: 0

@@ -9,12 +9,15 @@
 //! * generated grid swarms (`core::scenario::swarm`) of 100 and 1000 followers, 10 s simulated,
 //!   with a telemetry row every 10 samples, and the telemetry they keep.
 //!
+//! Each row is given for the default `coupled` integration and the `multirate` schemes
+//! (`docs/integration.md`).
+//!
 //! Wall times are of this process on whatever else the machine is doing: run it on a quiet
 //! machine. `--quick` skips the 1000-follower swarm (about ten seconds).
 
 use std::time::Instant;
 
-use auvswarm::core::scenario;
+use auvswarm::core::scenario::{self, IntegrationParams, IntegrationScheme, ObserverMethod};
 use auvswarm::core::sim::{Simulation, VehicleState};
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -29,65 +32,103 @@ fn run(s: scenario::Scenario) -> (Simulation, f64) {
     (sim, start.elapsed().as_secs_f64())
 }
 
-fn row(work: &str, wall_s: f64, simulated_s: f64, note: &str) {
+fn row(work: &str, scheme: &str, wall_s: f64, simulated_s: f64, note: &str) {
     println!(
-        "| {work} | {wall_s:.3} s | {:.0}× | {note} |",
+        "| {work} | {scheme} | {wall_s:.3} s | {:.0}× | {note} |",
         simulated_s / wall_s
     );
 }
 
+/// The schemes compared, by their `--integration` names.
+const SCHEMES: [(&str, IntegrationScheme, ObserverMethod); 3] = [
+    ("coupled", IntegrationScheme::Coupled, ObserverMethod::Rk4),
+    (
+        "multirate",
+        IntegrationScheme::Multirate,
+        ObserverMethod::Rk4,
+    ),
+    (
+        "multirate-rk3",
+        IntegrationScheme::Multirate,
+        ObserverMethod::Rk3,
+    ),
+];
+
+fn with_scheme(
+    mut s: scenario::Scenario,
+    scheme: IntegrationScheme,
+    observer_method: ObserverMethod,
+) -> scenario::Scenario {
+    s.integration = IntegrationParams {
+        scheme,
+        observer_method,
+        ..IntegrationParams::default()
+    };
+    s
+}
+
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
-    println!("| work | wall | real time | note |");
-    println!("|---|---|---|---|");
+    println!("| work | integration | wall | real time | note |");
+    println!("|---|---|---|---|---|");
 
-    let paper = scenario::paper();
-    let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
-    row(
-        "paper scenario, simulation only",
-        median(walls.clone()),
-        paper.duration_s,
-        &format!(
-            "5 followers, median of 5 (min {:.3} s)",
-            walls.iter().copied().fold(f64::INFINITY, f64::min)
-        ),
-    );
+    for (name, scheme, method) in SCHEMES {
+        let paper = with_scheme(scenario::paper(), scheme, method);
+        let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
+        row(
+            "paper scenario, simulation only",
+            name,
+            median(walls.clone()),
+            paper.duration_s,
+            &format!(
+                "5 followers, median of 5 (min {:.3} s)",
+                walls.iter().copied().fold(f64::INFINITY, f64::min)
+            ),
+        );
+    }
 
-    let dir = tempfile::tempdir()?;
-    let start = Instant::now();
-    let (sim, sim_wall) = run(paper.clone());
-    let mut summary = sim.summary();
-    summary.wall_time_s = Some(sim_wall);
-    let outputs = Instant::now();
-    auvswarm::cli::run::write_outputs(dir.path(), &sim, &summary)?;
-    let outputs_wall = outputs.elapsed().as_secs_f64();
-    row(
-        "`run paper --out DIR` (no process start-up)",
-        start.elapsed().as_secs_f64(),
-        paper.duration_s,
-        &format!(
-            "simulation {sim_wall:.3} s, outputs {outputs_wall:.3} s ({} telemetry rows)",
-            sim.telemetry().len()
-        ),
-    );
+    for (name, scheme, method) in SCHEMES {
+        let paper = with_scheme(scenario::paper(), scheme, method);
+        let dir = tempfile::tempdir()?;
+        let start = Instant::now();
+        let (sim, sim_wall) = run(paper.clone());
+        let mut summary = sim.summary();
+        summary.wall_time_s = Some(sim_wall);
+        let outputs = Instant::now();
+        auvswarm::cli::run::write_outputs(dir.path(), &sim, &summary)?;
+        let outputs_wall = outputs.elapsed().as_secs_f64();
+        row(
+            "`run paper --out DIR` (no process start-up)",
+            name,
+            start.elapsed().as_secs_f64(),
+            paper.duration_s,
+            &format!(
+                "simulation {sim_wall:.3} s, outputs {outputs_wall:.3} s ({} telemetry rows)",
+                sim.telemetry().len()
+            ),
+        );
+    }
 
     let sizes: &[usize] = if quick { &[100] } else { &[100, 1000] };
     for &n in sizes {
-        let mut s = scenario::swarm(n);
-        s.duration_s = 10.0;
-        s.telemetry.every = 10;
-        let (sim, wall) = run(s);
-        let rows = sim.telemetry().len();
-        let kept_mb = (rows * std::mem::size_of::<VehicleState>()) as f64 / 1e6;
-        row(
-            &format!("{n} followers, 10 s simulated"),
-            wall,
-            10.0,
-            &format!(
-                "{:.2} µs per follower and sample; {rows} rows kept, {kept_mb:.0} MB",
-                wall / (n as f64 * sim.step_index() as f64) * 1e6
-            ),
-        );
+        for (name, scheme, method) in SCHEMES {
+            let mut s = with_scheme(scenario::swarm(n), scheme, method);
+            s.duration_s = 10.0;
+            s.telemetry.every = 10;
+            let (sim, wall) = run(s);
+            let rows = sim.telemetry().len();
+            let kept_mb = (rows * std::mem::size_of::<VehicleState>()) as f64 / 1e6;
+            row(
+                &format!("{n} followers, 10 s simulated"),
+                name,
+                wall,
+                10.0,
+                &format!(
+                    "{:.2} µs per follower and sample; {rows} rows kept, {kept_mb:.0} MB",
+                    wall / (n as f64 * sim.step_index() as f64) * 1e6
+                ),
+            );
+        }
     }
     Ok(())
 }

@@ -66,6 +66,10 @@ enum Command {
         /// Also write the run as an MCAP recording (Foxglove) to this file.
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
+        /// Integrate with this scheme instead of the scenario's: coupled, multirate or
+        /// multirate-rk3 (docs/integration.md).
+        #[arg(long, value_name = "SCHEME")]
+        integration: Option<String>,
     },
     /// Print a built-in scenario as JSON (without a name: list the presets).
     Scenario {
@@ -107,6 +111,7 @@ fn main() {
             compare,
             quiet,
             mcap,
+            integration,
         }) => {
             let opts = auvswarm::cli::run::RunOptions {
                 scenario,
@@ -117,6 +122,7 @@ fn main() {
                 compare,
                 quiet,
                 mcap,
+                integration,
             };
             match auvswarm::cli::run::run_command(&opts) {
                 Ok(code) => code,

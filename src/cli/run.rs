@@ -9,7 +9,9 @@ use std::time::Instant;
 use anyhow::{Context, bail};
 
 use crate::core::control::ControllerConfig;
-use crate::core::scenario::{self, PresetParams, Scenario};
+use crate::core::scenario::{
+    self, IntegrationParams, IntegrationScheme, ObserverMethod, PresetParams, Scenario,
+};
 use crate::core::sim::{Simulation, Summary, VehicleState};
 
 /// Options of `auvswarm run`.
@@ -31,6 +33,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Also write the run as an MCAP recording to this file.
     pub mcap: Option<PathBuf>,
+    /// Replace the scenario's integration scheme (`coupled`, `multirate`, `multirate-rk3`).
+    pub integration: Option<String>,
 }
 
 /// Loads a scenario from a preset name (built with `params`) or a JSON file (which takes none).
@@ -60,6 +64,21 @@ pub fn controller_by_name(name: &str) -> anyhow::Result<ControllerConfig> {
     let json = format!(r#"{{"kind": "{name}"}}"#);
     serde_json::from_str(&json).map_err(|_| {
         anyhow::anyhow!("--controller: unknown controller {name:?} (ppfntsmc, ftitsmc)")
+    })
+}
+
+/// The integration selected by `--integration NAME` (`docs/integration.md`).
+pub fn integration_by_name(name: &str) -> anyhow::Result<IntegrationParams> {
+    let (scheme, observer_method) = match name {
+        "coupled" => (IntegrationScheme::Coupled, ObserverMethod::Rk4),
+        "multirate" => (IntegrationScheme::Multirate, ObserverMethod::Rk4),
+        "multirate-rk3" => (IntegrationScheme::Multirate, ObserverMethod::Rk3),
+        _ => bail!("--integration: unknown scheme {name:?} (coupled, multirate, multirate-rk3)"),
+    };
+    Ok(IntegrationParams {
+        scheme,
+        observer_method,
+        ..IntegrationParams::default()
     })
 }
 
@@ -110,6 +129,9 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
     let mut scenario = load_scenario(&opts.scenario, &opts.preset)?;
     if let Some(name) = &opts.controller {
         scenario.controller = controller_by_name(name)?;
+    }
+    if let Some(name) = &opts.integration {
+        scenario.integration = integration_by_name(name)?;
     }
     let sim = prepare(scenario.clone(), opts.seed)?;
     for w in sim.warnings() {

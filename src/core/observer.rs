@@ -264,6 +264,19 @@ impl EsoParams {
         }
         d
     }
+
+    /// [`Self::derivative`] with the model term `F + G sat(τ)` given whole (the multirate
+    /// scheme holds it over an observer step); the sum is formed in the same order.
+    #[inline]
+    pub fn derivative_held(
+        &self,
+        t_local: f64,
+        x1: &Vector6,
+        st: &EsoState,
+        model: &Vector6,
+    ) -> EsoState {
+        self.derivative(t_local, x1, st, model, &Vector6::zeros())
+    }
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@ mod control_closed_loop;
 mod control_config;
 mod control_performance;
 mod engine_convergence;
+mod engine_integration;
 mod engine_paper;
 mod engine_parallel;
 mod engine_report;

@@ -32,8 +32,8 @@ pub use events::{
     validate_slots,
 };
 pub use parts::{
-    FollowerSpec, InitialState, LeaderReference, LostBehaviour, ReconfigurationParams,
-    TelemetryParams, TreeSpec,
+    FollowerSpec, InitialState, IntegrationParams, IntegrationScheme, LeaderReference,
+    LostBehaviour, ObserverMethod, ReconfigurationParams, TelemetryParams, TreeSpec,
 };
 pub use presets::{
     PRESET_PARAMETERS, PRESETS, PresetParams, build_preset, paper, paper_literal, preset,
@@ -65,6 +65,9 @@ pub struct Scenario {
     /// RK4 sub-steps per control sample for plant and observer (h = Ts / n_sub; MODEL §7: 10).
     #[serde(default = "default_n_sub")]
     pub n_sub: u32,
+    /// How plant and observer are integrated over a sample (MODEL §7, `docs/integration.md`).
+    #[serde(default)]
+    pub integration: IntegrationParams,
     /// Seed of every random stream (current noise).
     #[serde(default = "default_seed")]
     pub seed: u64,

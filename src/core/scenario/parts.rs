@@ -209,3 +209,49 @@ mod tests {
         assert!((a[0] + 0.06 * (0.1 * t).sin()).abs() < 1e-12);
     }
 }
+
+/// How plant and observer are integrated over one control sample (MODEL §7,
+/// `docs/integration.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IntegrationParams {
+    /// The scheme; `coupled` is the one every result before it was computed with.
+    pub scheme: IntegrationScheme,
+    /// `multirate` only: RK4 steps of the plant per sample (the observer takes `n_sub`, a
+    /// multiple of this).
+    pub plant_steps: u32,
+    /// `multirate` only: the observer's Runge-Kutta method over each of its `n_sub` steps.
+    pub observer_method: ObserverMethod,
+}
+
+impl Default for IntegrationParams {
+    fn default() -> Self {
+        IntegrationParams {
+            scheme: IntegrationScheme::Coupled,
+            plant_steps: 1,
+            observer_method: ObserverMethod::Rk4,
+        }
+    }
+}
+
+/// The observer's Runge-Kutta method in the multirate scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverMethod {
+    /// Classical fourth-order Runge-Kutta, four evaluations per step.
+    Rk4,
+    /// Kutta's third-order method, three evaluations per step.
+    Rk3,
+}
+
+/// The integration schemes of [`IntegrationParams`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegrationScheme {
+    /// Plant and observer as one state: `n_sub` RK4 steps of `h = Ts / n_sub` (MODEL §7).
+    Coupled,
+    /// The plant in `plant_steps` RK4 steps per sample; the observer in `n_sub` RK4 steps
+    /// against the plant's pose interpolated (cubic Hermite) over each plant step, with its
+    /// model term `F + G sat(τ)` evaluated once per observer step.
+    Multirate,
+}

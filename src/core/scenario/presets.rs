@@ -14,8 +14,8 @@ use crate::core::vehicle::params::VehicleParams;
 
 use super::swarm::{SwarmLayout, SwarmParams, check_followers, swarm};
 use super::{
-    Event, FollowerSpec, InitialState, LeaderReference, ReconfigurationParams, Scenario,
-    ScheduledEvent, TelemetryParams, TreeSpec,
+    Event, FollowerSpec, InitialState, IntegrationParams, LeaderReference, ReconfigurationParams,
+    Scenario, ScheduledEvent, TelemetryParams, TreeSpec,
 };
 
 /// Names of the built-in presets, in the order `auvswarm scenario` lists them.
@@ -215,6 +215,7 @@ pub fn paper() -> Scenario {
         duration_s: 100.0,
         ts_s: 0.01,
         n_sub: 10,
+        integration: IntegrationParams::default(),
         seed: 1,
         vehicle: VehicleParams::default(),
         nominal_scale: 0.7,

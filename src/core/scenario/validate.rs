@@ -11,7 +11,10 @@ use crate::core::formation::{self, InitialFormation, InitialMember};
 use crate::core::math::Vector6;
 
 use super::events::{check_slot_place, event_sample};
-use super::{Event, FollowerSpec, MAX_FOLLOWERS, MAX_SAMPLES, Scenario, TreeSpec, default_ts};
+use super::{
+    Event, FollowerSpec, IntegrationParams, IntegrationScheme, MAX_FOLLOWERS, MAX_SAMPLES,
+    Scenario, TreeSpec, default_ts,
+};
 
 /// Errors unless `x` is finite.
 pub fn check_finite(field: &str, x: f64) -> Result<(), SimError> {
@@ -40,6 +43,25 @@ pub struct Warning {
     pub field: String,
     /// What.
     pub message: String,
+}
+
+impl IntegrationParams {
+    /// `plant_steps` in 1..=n_sub and dividing it, so that observer steps nest in plant steps.
+    fn validate(&self, n_sub: u32) -> Result<(), SimError> {
+        if self.scheme == IntegrationScheme::Coupled {
+            return Ok(());
+        }
+        let p = self.plant_steps;
+        if p == 0 || p > n_sub || !n_sub.is_multiple_of(p) {
+            return Err(SimError::invalid(
+                "integration.plant_steps",
+                format!(
+                    "must divide n_sub = {n_sub} (observer steps nest in plant steps), got {p}"
+                ),
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Scenario {
@@ -107,6 +129,7 @@ impl Scenario {
         if self.n_sub == 0 || self.n_sub > 1000 {
             return Err(SimError::invalid("n_sub", "must be between 1 and 1000"));
         }
+        self.integration.validate(self.n_sub)?;
         let samples = self.duration_s / self.ts_s;
         if samples > MAX_SAMPLES as f64 {
             // The field at fault: a sample time below the default is the one to raise if

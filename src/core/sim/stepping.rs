@@ -12,7 +12,7 @@ use crate::core::formation::{LEADER, formation_error};
 use crate::core::integrate::rk4_step;
 use crate::core::math::{Vector3, Vector6};
 use crate::core::observer::{EsoParams, EsoState};
-use crate::core::scenario::LostBehaviour;
+use crate::core::scenario::{IntegrationParams, IntegrationScheme, LostBehaviour, ObserverMethod};
 use crate::core::vehicle::PlantState;
 use crate::core::vehicle::kinematics::Pose;
 
@@ -126,6 +126,25 @@ impl Simulation {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let (h, eso_params) = (self.h, &self.eso_params);
+        if self.scenario.integration.scheme == IntegrationScheme::Multirate {
+            let grid = Multirate::new(self.ts, n_sub, &self.scenario.integration);
+            if self.followers.len() < PARALLEL_FOLLOWERS {
+                for f in &mut self.followers {
+                    grid.integrate(f, t, eso_params, &vc)?;
+                }
+                return Ok(());
+            }
+            let first_failure = self
+                .followers
+                .par_iter_mut()
+                .enumerate()
+                .filter_map(|(i, f)| grid.integrate(f, t, eso_params, &vc).err().map(|e| (i, e)))
+                .min_by_key(|(i, _)| *i);
+            return match first_failure {
+                Some((_, e)) => Err(e),
+                None => Ok(()),
+            };
+        }
         if self.followers.len() < PARALLEL_FOLLOWERS {
             for f in &mut self.followers {
                 integrate_follower(f, t, h, n_sub, eso_params, &vc)?;
@@ -219,4 +238,146 @@ fn integrate_follower(
     f.state = y.plant;
     f.eso = y.eso;
     Ok(())
+}
+
+/// The multirate scheme's fixed grid: `plant_steps` RK4 steps of `H = Ts / plant_steps` for the
+/// plant and, nested in each, `m = n_sub / plant_steps` RK4 steps of `h = Ts / n_sub` for the
+/// observer, which measures the plant pose through the cubic Hermite interpolant of the plant
+/// step (pose and rate at both ends; third order, like RK4's own dense output).
+struct Multirate {
+    plant_steps: u32,
+    observer_method: ObserverMethod,
+    m: u32,
+    big_h: f64,
+    h: f64,
+    /// Hermite weights `(h00, H·h10, h01, H·h11)` at `θ = k / (2m)`, k = 0..=2m: every
+    /// observer stage time of a plant step.
+    weights: Vec<[f64; 4]>,
+}
+
+impl Multirate {
+    fn new(ts: f64, n_sub: u32, integration: &IntegrationParams) -> Multirate {
+        let plant_steps = integration.plant_steps;
+        let m = n_sub / plant_steps;
+        let big_h = ts / plant_steps as f64;
+        let weights = (0..=2 * m)
+            .map(|k| {
+                let th = k as f64 / (2 * m) as f64;
+                let (th2, th3) = (th * th, th * th * th);
+                [
+                    2.0 * th3 - 3.0 * th2 + 1.0,
+                    big_h * (th3 - 2.0 * th2 + th),
+                    -2.0 * th3 + 3.0 * th2,
+                    big_h * (th3 - th2),
+                ]
+            })
+            .collect();
+        Multirate {
+            plant_steps,
+            observer_method: integration.observer_method,
+            m,
+            big_h,
+            h: ts / n_sub as f64,
+            weights,
+        }
+    }
+
+    /// One follower's plant and observer over [t, t + Ts).
+    #[inline(always)]
+    fn integrate(
+        &self,
+        f: &mut Follower,
+        t: f64,
+        eso_params: &EsoParams,
+        vc: &Vector3,
+    ) -> Result<(), Failure> {
+        let (plant, nominal, tau_sat, eso_t0) = (&f.plant, &f.nominal, f.tau_sat, f.eso_t0);
+        let m_inv_tau = nominal.mass_inv() * tau_sat;
+        let mut x = f.state;
+        let mut eso = f.eso;
+        let id = f.id;
+        let err = |e: SimError| follower_error(id, e);
+        let mut pose0 = Pose::new(&x.eta).map_err(err)?;
+        for p in 0..self.plant_steps {
+            let tp = t + p as f64 * self.big_h;
+            let x0 = x;
+            let hh = 0.5 * self.big_h;
+            let k1 = plant.derivative_at(tp, &pose0, &x0, &tau_sat, vc);
+            let y = x0 + k1 * hh;
+            let k2 =
+                plant.derivative_at(tp + hh, &Pose::new(&y.eta).map_err(err)?, &y, &tau_sat, vc);
+            let y = x0 + k2 * hh;
+            let k3 =
+                plant.derivative_at(tp + hh, &Pose::new(&y.eta).map_err(err)?, &y, &tau_sat, vc);
+            let y = x0 + k3 * self.big_h;
+            let k4 = plant.derivative_at(
+                tp + self.big_h,
+                &Pose::new(&y.eta).map_err(err)?,
+                &y,
+                &tau_sat,
+                vc,
+            );
+            x = x0 + (k1 + (k2 + k3) * 2.0 + k4) * (self.big_h / 6.0);
+            let pose1 = Pose::new(&x.eta).map_err(err)?;
+            let eta_dot0 = k1.eta;
+            let eta_dot1 = eta_rate(&pose1, &x.v);
+            let at = |k: usize| -> Vector6 {
+                let w = &self.weights[k];
+                x0.eta * w[0] + eta_dot0 * w[1] + x.eta * w[2] + eta_dot1 * w[3]
+            };
+            for j in 0..self.m {
+                let tj = t + (p * self.m + j) as f64 * self.h;
+                let k0 = 2 * j as usize;
+                let (x1_start, pose_start) = if j == 0 {
+                    (x0.eta, pose0)
+                } else {
+                    let e = at(k0);
+                    (e, Pose::new(&e).map_err(err)?)
+                };
+                let (f_hat, g_tau) =
+                    nominal.earth_f_and_g_tau(&pose_start, &eso.x2_hat, &m_inv_tau);
+                let model = f_hat + g_tau;
+                let (x1_mid, x1_end) =
+                    (at(k0 + 1), if j + 1 == self.m { x.eta } else { at(k0 + 2) });
+                let tl = tj - eso_t0;
+                let (h, hh) = (self.h, 0.5 * self.h);
+                let e0 = eso;
+                let d1 = eso_params.derivative_held(tl, &x1_start, &e0, &model);
+                let d2 = eso_params.derivative_held(tl + hh, &x1_mid, &(e0 + d1 * hh), &model);
+                eso = match self.observer_method {
+                    ObserverMethod::Rk4 => {
+                        let d3 =
+                            eso_params.derivative_held(tl + hh, &x1_mid, &(e0 + d2 * hh), &model);
+                        let d4 =
+                            eso_params.derivative_held(tl + h, &x1_end, &(e0 + d3 * h), &model);
+                        e0 + (d1 + (d2 + d3) * 2.0 + d4) * (h / 6.0)
+                    }
+                    ObserverMethod::Rk3 => {
+                        // Kutta (1901): k3 at t + h from y - h k1 + 2h k2.
+                        let y3 = e0 + d1 * (-h) + d2 * (2.0 * h);
+                        let d3 = eso_params.derivative_held(tl + h, &x1_end, &y3, &model);
+                        e0 + (d1 + d2 * 4.0 + d3) * (h / 6.0)
+                    }
+                };
+            }
+            pose0 = pose1;
+        }
+        if !x.is_finite() {
+            return Err(err(SimError::Diverged("non-finite vehicle state".into())));
+        }
+        if !eso.is_finite() {
+            return Err(err(SimError::Diverged("non-finite observer state".into())));
+        }
+        f.state = x;
+        f.eso = eso;
+        Ok(())
+    }
+}
+
+/// `η̇ = J(η) v = [R v_lin; T ω]` at a computed pose.
+#[inline]
+fn eta_rate(pose: &Pose, v: &Vector6) -> Vector6 {
+    let lin = pose.r * Vector3::new(v[0], v[1], v[2]);
+    let ang = pose.t * Vector3::new(v[3], v[4], v[5]);
+    Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
 }
