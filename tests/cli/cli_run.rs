@@ -307,3 +307,28 @@ fn telemetry_csv_round_trips_every_number_bit_for_bit() {
     assert_eq!(text.lines().count(), rows.len() + 1);
     assert!(cells_checked > 1000);
 }
+
+/// `--integration` picks the scheme (docs/integration.md): a multirate run is deterministic,
+/// differs from the coupled one, and an unknown name is exit 2 naming the flag and the choices.
+#[test]
+fn integration_flag_selects_the_scheme() {
+    let dir = tempfile::tempdir().unwrap();
+    let ol = repo("api/scenarios/open-loop.json");
+    let read = |d: &str| std::fs::read(dir.path().join(d).join("telemetry.csv")).unwrap();
+    run_to(&ol, &dir.path().join("c"), &[]);
+    run_to(&ol, &dir.path().join("m1"), &["--integration", "multirate"]);
+    run_to(&ol, &dir.path().join("m2"), &["--integration", "multirate"]);
+    assert_eq!(read("m1"), read("m2"));
+    assert_ne!(read("c"), read("m1"));
+    let o = bin()
+        .args(["run", "paper", "-q", "--integration", "euler", "--out"])
+        .arg(dir.path().join("x"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--integration") && err.contains("multirate-rk3"),
+        "{err}"
+    );
+}
