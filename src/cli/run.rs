@@ -175,23 +175,38 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
 
 /// Writes telemetry.csv, events.json, summary.json, scenario.json and the figures into `dir`.
 pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow::Result<()> {
-    let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
-    write_telemetry_csv(&mut csv, sim.telemetry().iter())?;
-    csv.flush()?;
-    std::fs::write(
-        dir.join("events.json"),
-        serde_json::to_string_pretty(sim.event_log())?,
-    )?;
-    std::fs::write(
-        dir.join("summary.json"),
-        serde_json::to_string_pretty(summary)?,
-    )?;
-    std::fs::write(
-        dir.join("scenario.json"),
-        serde_json::to_string_pretty(sim.scenario())?,
-    )?;
-    crate::cli::figures::write_run_figures(dir, sim)?;
-    Ok(())
+    // The CSV (rows formatted on the thread pool) and the figures are independent and each
+    // CPU-bound: side by side.
+    let telemetry = sim.telemetry();
+    std::thread::scope(|scope| {
+        let csv = scope.spawn(|| -> anyhow::Result<()> {
+            let mut csv =
+                std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
+            write_telemetry_csv_parallel(&mut csv, telemetry)?;
+            csv.flush()?;
+            Ok(())
+        });
+        let rest = (|| -> anyhow::Result<()> {
+            std::fs::write(
+                dir.join("events.json"),
+                serde_json::to_string_pretty(sim.event_log())?,
+            )?;
+            std::fs::write(
+                dir.join("summary.json"),
+                serde_json::to_string_pretty(summary)?,
+            )?;
+            std::fs::write(
+                dir.join("scenario.json"),
+                serde_json::to_string_pretty(sim.scenario())?,
+            )?;
+            crate::cli::figures::write_run_figures(dir, sim)?;
+            Ok(())
+        })();
+        let csv = csv
+            .join()
+            .unwrap_or_else(|_| Err(anyhow::anyhow!("writing telemetry.csv panicked")));
+        csv.and(rest)
+    })
 }
 
 /// The CSV header of [`write_telemetry_csv`].
@@ -238,50 +253,92 @@ pub fn write_telemetry_csv<'a>(
     let mut digits = ryu::Buffer::new();
     for r in rows {
         line.clear();
-        line.push_str(digits.format_finite(r.t));
-        let _ = write!(line, ",{}", r.vehicle);
-        for group in [&r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat] {
-            for x in group {
-                num(&mut line, &mut digits, *x);
-            }
-        }
-        for group in [&r.z1, &r.rho, &r.lower, &r.upper, &r.s] {
-            match group {
-                Some(xs) => xs.iter().for_each(|x| num(&mut line, &mut digits, *x)),
-                None => line.push_str(",,,,,,"),
-            }
-        }
-        for group in [&r.u, &r.tau_cmd, &r.tau_act] {
-            for x in group {
-                num(&mut line, &mut digits, *x);
-            }
-        }
-        for on in r.triggered {
-            flag(&mut line, on);
-        }
-        match r.parent {
-            Some(p) => {
-                let _ = write!(line, ",{p}");
-            }
-            None => line.push(','),
-        }
-        flag(&mut line, r.active);
-        for x in r.vc {
-            num(&mut line, &mut digits, x);
-        }
-        flag(&mut line, r.bound_violation);
-        flag(&mut line, r.comm);
-        flag(&mut line, r.faulted);
-        match r.slot {
-            Some(slot) => slot.iter().for_each(|x| num(&mut line, &mut digits, *x)),
-            None => line.push_str(",,,"),
-        }
-        for on in r.saturated {
-            flag(&mut line, on);
-        }
-        writeln!(w, "{line}")?;
+        format_row(&mut line, &mut digits, r);
+        w.write_all(line.as_bytes())?;
     }
     Ok(())
+}
+
+/// Rows formatted per block on the thread pool, written in order.
+const CSV_BLOCK_ROWS: usize = 4096;
+
+/// [`write_telemetry_csv`] of kept rows, the same bytes, with the formatting (most of the
+/// cost of `run --out`) shared among threads.
+pub fn write_telemetry_csv_parallel(
+    w: &mut impl std::io::Write,
+    rows: &std::collections::VecDeque<VehicleState>,
+) -> std::io::Result<()> {
+    use rayon::prelude::*;
+    writeln!(w, "{}", telemetry_header())?;
+    let (a, b) = rows.as_slices();
+    let blocks: Vec<&[VehicleState]> = a
+        .chunks(CSV_BLOCK_ROWS)
+        .chain(b.chunks(CSV_BLOCK_ROWS))
+        .collect();
+    // A bounded window of formatted blocks at a time, so memory stays a few blocks' text.
+    for window in blocks.chunks(4 * rayon::current_num_threads().max(1)) {
+        let texts: Vec<String> = window
+            .par_iter()
+            .map(|block| {
+                let mut text = String::with_capacity(block.len() * 900);
+                let mut digits = ryu::Buffer::new();
+                for r in *block {
+                    format_row(&mut text, &mut digits, r);
+                }
+                text
+            })
+            .collect();
+        for t in texts {
+            w.write_all(t.as_bytes())?;
+        }
+    }
+    Ok(())
+}
+
+/// Appends one telemetry row and its newline.
+fn format_row(line: &mut String, digits: &mut ryu::Buffer, r: &VehicleState) {
+    line.push_str(digits.format_finite(r.t));
+    let _ = write!(line, ",{}", r.vehicle);
+    for group in [&r.eta, &r.v, &r.x2_hat, &r.dl_true, &r.dl_hat] {
+        for x in group {
+            num(line, digits, *x);
+        }
+    }
+    for group in [&r.z1, &r.rho, &r.lower, &r.upper, &r.s] {
+        match group {
+            Some(xs) => xs.iter().for_each(|x| num(line, digits, *x)),
+            None => line.push_str(",,,,,,"),
+        }
+    }
+    for group in [&r.u, &r.tau_cmd, &r.tau_act] {
+        for x in group {
+            num(line, digits, *x);
+        }
+    }
+    for on in r.triggered {
+        flag(line, on);
+    }
+    match r.parent {
+        Some(p) => {
+            let _ = write!(line, ",{p}");
+        }
+        None => line.push(','),
+    }
+    flag(line, r.active);
+    for x in r.vc {
+        num(line, digits, x);
+    }
+    flag(line, r.bound_violation);
+    flag(line, r.comm);
+    flag(line, r.faulted);
+    match r.slot {
+        Some(slot) => slot.iter().for_each(|x| num(line, digits, *x)),
+        None => line.push_str(",,,"),
+    }
+    for on in r.saturated {
+        flag(line, on);
+    }
+    line.push('\n');
 }
 
 fn fmt6(v: &[f64; 6], prec: usize) -> String {
