@@ -8,6 +8,7 @@ pub mod graph;
 pub mod integrate;
 pub mod math;
 pub mod observer;
+pub mod power;
 pub mod rng;
 pub mod scenario;
 pub mod sim;

@@ -21,6 +21,7 @@
 
 use crate::core::error::SimError;
 use crate::core::math::{Vector6, sign};
+use crate::core::power::FixedPow;
 use serde::{Deserialize, Serialize};
 use std::ops::{Add, Mul};
 
@@ -266,17 +267,107 @@ impl EsoParams {
     }
 
     /// [`Self::derivative`] with the model term `F + G sat(τ)` given whole (the multirate
-    /// scheme holds it over an observer step); the sum is formed in the same order.
+    /// scheme holds it over an observer step) and the fractional powers from `powers`
+    /// (machine-independent, six channels in one call; `docs/integration.md`).
     #[inline]
-    pub fn derivative_held(
+    pub fn derivative_fixed(
         &self,
+        powers: &EsoPowers,
         t_local: f64,
         x1: &Vector6,
         st: &EsoState,
         model: &Vector6,
     ) -> EsoState {
-        self.derivative(t_local, x1, st, model, &Vector6::zeros())
+        // T(t) = 0 for t <= Tu (the b exponents > 1 act far from zero), 1 after.
+        let set = if t_local > self.switch_time_s {
+            &powers.after
+        } else {
+            &powers.before
+        };
+        let mut e = [0.0; 6];
+        // Unused lanes and zero errors get base 1 so that every lane stays on the vector path.
+        let mut m = [1.0; 8];
+        let mut nonzero = [0.0f64; 6];
+        for k in 0..6 {
+            e[k] = x1[k] - st.x1_hat[k];
+            let a = e[k].abs();
+            let nz = a > 0.0;
+            m[k] = if nz { a } else { 1.0 };
+            nonzero[k] = if nz { 1.0 } else { 0.0 };
+        }
+        if (set[1].exponent() < 0.0 || set[2].exponent() < 0.0)
+            && m[..6].iter().any(|&mk| mk < self.e_min)
+        {
+            return self.derivative_fixed_guarded(set, &e, st, model);
+        }
+        let p = set[0].pow8(&m);
+        let (mut d1, mut d2, mut d3) = ([0.0; 6], [0.0; 6], [0.0; 6]);
+        for k in 0..6 {
+            // The ratio form of `sig_triple`: P = m^a1, r = P / m, then P r and P r²; a zero
+            // error gives zero (`nonzero` carries the sign of e, so sign(e) is ±1 or 0).
+            let sgn = nonzero[k].copysign(e[k]);
+            let r = p[k] / m[k];
+            let p2 = p[k] * r;
+            let p3 = p2 * r;
+            d1[k] = st.x2_hat[k] + self.c1 * (p[k] * sgn);
+            d2[k] = model[k] + st.dl_hat[k] + self.c2 * (p2 * sgn);
+            d3[k] = self.c3 * (p3 * sgn) + self.dv * sgn;
+        }
+        EsoState {
+            x1_hat: Vector6::from(d1),
+            x2_hat: Vector6::from(d2),
+            dl_hat: Vector6::from(d3),
+        }
     }
+
+    /// [`Self::derivative_fixed`] when a negative exponent meets an error below `e_min`
+    /// (the printed gains only): the guard of [`sig_guarded`], one channel at a time.
+    #[cold]
+    fn derivative_fixed_guarded(
+        &self,
+        set: &[FixedPow; 3],
+        e: &[f64; 6],
+        st: &EsoState,
+        model: &Vector6,
+    ) -> EsoState {
+        let mut d = EsoState::zeros();
+        for k in 0..6 {
+            let m = e[k].abs();
+            let g = |pw: &FixedPow| {
+                if e[k] == 0.0 {
+                    return 0.0;
+                }
+                let base = if pw.exponent() < 0.0 {
+                    m.max(self.e_min)
+                } else {
+                    m
+                };
+                pw.pow(base).copysign(e[k])
+            };
+            let (s1, s2, s3) = (g(&set[0]), g(&set[1]), g(&set[2]));
+            d.x1_hat[k] = st.x2_hat[k] + self.c1 * s1;
+            d.x2_hat[k] = model[k] + st.dl_hat[k] + self.c2 * s2;
+            d.dl_hat[k] = self.c3 * s3 + self.dv * sign(e[k]);
+        }
+        d
+    }
+
+    /// The fixed powers of [`Self::derivative_fixed`] for these exponents.
+    pub fn powers(&self) -> EsoPowers {
+        let (a2, a3, b2, b3) = self.exponents();
+        EsoPowers {
+            after: [self.a1, a2, a3].map(FixedPow::new),
+            before: [self.b1, b2, b3].map(FixedPow::new),
+        }
+    }
+}
+
+/// The observer's exponents prepared for [`FixedPow`]: `(a1, a2, a3)` after the switching
+/// time and `(b1, b2, b3)` before it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EsoPowers {
+    after: [FixedPow; 3],
+    before: [FixedPow; 3],
 }
 
 #[cfg(test)]

@@ -97,6 +97,8 @@ pub struct Simulation {
     current: Current,
     current_rng: SimRng,
     eso_params: EsoParams,
+    /// The multirate scheme's grid, prepared once; `None` integrates coupled.
+    multirate: Option<stepping::Multirate>,
     pending: BTreeMap<(u64, u64), (Event, bool)>,
     next_seq: u64,
     log: Vec<LogEntry>,

@@ -11,8 +11,10 @@ use crate::core::error::SimError;
 use crate::core::formation::{LEADER, formation_error};
 use crate::core::integrate::rk4_step;
 use crate::core::math::{Vector3, Vector6};
-use crate::core::observer::{EsoParams, EsoState};
-use crate::core::scenario::{IntegrationParams, IntegrationScheme, LostBehaviour, ObserverMethod};
+use crate::core::observer::{EsoParams, EsoPowers, EsoState};
+use crate::core::scenario::{
+    IntegrationParams, IntegrationScheme, LostBehaviour, ObserverMethod, Scenario,
+};
 use crate::core::vehicle::PlantState;
 use crate::core::vehicle::kinematics::Pose;
 
@@ -126,8 +128,7 @@ impl Simulation {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let (h, eso_params) = (self.h, &self.eso_params);
-        if self.scenario.integration.scheme == IntegrationScheme::Multirate {
-            let grid = Multirate::new(self.ts, n_sub, &self.scenario.integration);
+        if let Some(grid) = &self.multirate {
             if self.followers.len() < PARALLEL_FOLLOWERS {
                 for f in &mut self.followers {
                     grid.integrate(f, t, eso_params, &vc)?;
@@ -244,19 +245,33 @@ fn integrate_follower(
 /// plant and, nested in each, `m = n_sub / plant_steps` RK4 steps of `h = Ts / n_sub` for the
 /// observer, which measures the plant pose through the cubic Hermite interpolant of the plant
 /// step (pose and rate at both ends; third order, like RK4's own dense output).
-struct Multirate {
+pub(super) struct Multirate {
     plant_steps: u32,
     observer_method: ObserverMethod,
     m: u32,
     big_h: f64,
     h: f64,
+    /// The observer's exponents, prepared once.
+    powers: EsoPowers,
     /// Hermite weights `(h00, H·h10, h01, H·h11)` at `θ = k / (2m)`, k = 0..=2m: every
     /// observer stage time of a plant step.
     weights: Vec<[f64; 4]>,
 }
 
 impl Multirate {
-    fn new(ts: f64, n_sub: u32, integration: &IntegrationParams) -> Multirate {
+    /// The grid of a scenario's multirate integration, or `None` for the coupled scheme.
+    pub(super) fn of(scenario: &Scenario) -> Option<Multirate> {
+        (scenario.integration.scheme == IntegrationScheme::Multirate).then(|| {
+            Multirate::new(
+                scenario.ts_s,
+                scenario.n_sub,
+                &scenario.integration,
+                &scenario.observer,
+            )
+        })
+    }
+
+    fn new(ts: f64, n_sub: u32, integration: &IntegrationParams, eso: &EsoParams) -> Multirate {
         let plant_steps = integration.plant_steps;
         let m = n_sub / plant_steps;
         let big_h = ts / plant_steps as f64;
@@ -275,6 +290,7 @@ impl Multirate {
         Multirate {
             plant_steps,
             observer_method: integration.observer_method,
+            powers: eso.powers(),
             m,
             big_h,
             h: ts / n_sub as f64,
@@ -342,20 +358,37 @@ impl Multirate {
                 let tl = tj - eso_t0;
                 let (h, hh) = (self.h, 0.5 * self.h);
                 let e0 = eso;
-                let d1 = eso_params.derivative_held(tl, &x1_start, &e0, &model);
-                let d2 = eso_params.derivative_held(tl + hh, &x1_mid, &(e0 + d1 * hh), &model);
+                let d1 = eso_params.derivative_fixed(&self.powers, tl, &x1_start, &e0, &model);
+                let d2 = eso_params.derivative_fixed(
+                    &self.powers,
+                    tl + hh,
+                    &x1_mid,
+                    &(e0 + d1 * hh),
+                    &model,
+                );
                 eso = match self.observer_method {
                     ObserverMethod::Rk4 => {
-                        let d3 =
-                            eso_params.derivative_held(tl + hh, &x1_mid, &(e0 + d2 * hh), &model);
-                        let d4 =
-                            eso_params.derivative_held(tl + h, &x1_end, &(e0 + d3 * h), &model);
+                        let d3 = eso_params.derivative_fixed(
+                            &self.powers,
+                            tl + hh,
+                            &x1_mid,
+                            &(e0 + d2 * hh),
+                            &model,
+                        );
+                        let d4 = eso_params.derivative_fixed(
+                            &self.powers,
+                            tl + h,
+                            &x1_end,
+                            &(e0 + d3 * h),
+                            &model,
+                        );
                         e0 + (d1 + (d2 + d3) * 2.0 + d4) * (h / 6.0)
                     }
                     ObserverMethod::Rk3 => {
                         // Kutta (1901): k3 at t + h from y - h k1 + 2h k2.
                         let y3 = e0 + d1 * (-h) + d2 * (2.0 * h);
-                        let d3 = eso_params.derivative_held(tl + h, &x1_end, &y3, &model);
+                        let d3 =
+                            eso_params.derivative_fixed(&self.powers, tl + h, &x1_end, &y3, &model);
                         e0 + (d1 + d2 * 4.0 + d3) * (h / 6.0)
                     }
                 };
