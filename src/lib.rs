@@ -14,4 +14,5 @@ pub mod recording;
 pub mod server;
 pub mod session;
 pub mod signals;
+pub mod sweep;
 pub mod telemetry;

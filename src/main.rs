@@ -67,6 +67,11 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
     },
+    /// Sweeps: many runs of one scenario over seeds, controllers and parameters (see docs/sweeps.md).
+    Sweep {
+        #[command(subcommand)]
+        command: SweepCommand,
+    },
     /// Print a built-in scenario as JSON (without a name: list the presets).
     Scenario {
         /// Preset name.
@@ -77,6 +82,15 @@ enum Command {
         /// The scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Expand a sweep spec, validate every run's scenario and print the runs and their count.
+    Plan {
+        /// Sweep spec file (JSON; format in api/sweeps/README.md).
+        spec: PathBuf,
     },
 }
 
@@ -126,6 +140,9 @@ fn main() {
                 }
             }
         }
+        Some(Command::Sweep { command }) => match command {
+            SweepCommand::Plan { spec } => auvswarm::cli::sweep::plan_command(&spec),
+        },
         Some(Command::Scenario { name, preset, seed }) => {
             auvswarm::cli::run::scenario_command(name.as_deref(), &preset.params(seed))
         }

@@ -4,6 +4,7 @@ pub mod figures;
 pub mod graph;
 pub mod plots;
 pub mod run;
+pub mod sweep;
 
 use crate::core::error::SimError;
 use crate::core::scenario::{PRESET_PARAMETERS, PresetParams};

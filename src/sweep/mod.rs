@@ -1,0 +1,13 @@
+//! Sweeps: many runs of one base scenario over seeds, controllers and swept parameters.
+//!
+//! `spec` is the JSON a user writes; `sample` makes the points from the spec's master seed;
+//! `plan` expands the spec into runs (run i a pure function of the spec and i) and builds
+//! each run's scenario through the core's validation. Synchronous like the core; the
+//! command line calls it and it never calls the command line.
+
+pub mod plan;
+pub mod sample;
+pub mod spec;
+
+pub use plan::{Plan, Run, RunError};
+pub use spec::SweepSpec;
