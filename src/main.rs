@@ -92,6 +92,20 @@ enum SweepCommand {
         /// Sweep spec file (JSON; format in api/sweeps/README.md).
         spec: PathBuf,
     },
+    /// Run a sweep on this machine (resuming one cut off in the same directory).
+    Run {
+        /// Sweep spec file (JSON).
+        spec: PathBuf,
+        /// Output directory: runs/, runs.csv, timings.csv, report.json, report.md.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: every core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+    },
 }
 
 fn main() {
@@ -142,6 +156,12 @@ fn main() {
         }
         Some(Command::Sweep { command }) => match command {
             SweepCommand::Plan { spec } => auvswarm::cli::sweep::plan_command(&spec),
+            SweepCommand::Run {
+                spec,
+                out,
+                jobs,
+                quiet,
+            } => auvswarm::cli::sweep::run_command(&spec, &out, jobs, quiet),
         },
         Some(Command::Scenario { name, preset, seed }) => {
             auvswarm::cli::run::scenario_command(name.as_deref(), &preset.params(seed))

@@ -4,6 +4,8 @@ use std::path::Path;
 
 use anyhow::Context;
 
+use crate::core::sim::Simulation;
+use crate::sweep::runner::{self, Progress, RunOptions};
 use crate::sweep::{Plan, SweepSpec};
 
 /// Reads and expands a spec file; the error says which field or run is at fault.
@@ -54,6 +56,66 @@ pub fn plan_command(path: &Path) -> i32 {
         Err(e) => {
             eprintln!("sweep plan: {e:#}");
             super::EXIT_BAD_INPUT
+        }
+    }
+}
+
+/// Writes a kept run's telemetry as `auvswarm run` writes its telemetry.csv.
+fn write_telemetry(path: &Path, sim: &Simulation) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    super::run::write_telemetry_csv(&mut w, sim.telemetry().iter())?;
+    w.flush()
+}
+
+/// Threads to use when `--jobs` is not given: every core.
+pub fn default_jobs() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// `auvswarm sweep run SPEC --out DIR`: runs (or resumes) the sweep and writes its tables;
+/// exit 2 on a bad spec or a directory of another spec, 1 on an I/O error.
+pub fn run_command(spec: &Path, out: &Path, jobs: Option<usize>, quiet: bool) -> i32 {
+    let plan = match load_plan(spec) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("sweep run: {e:#}");
+            return super::EXIT_BAD_INPUT;
+        }
+    };
+    if let Err(e) = runner::claim_dir(out, &plan) {
+        eprintln!("sweep run: {e:#}");
+        return super::EXIT_BAD_INPUT;
+    }
+    let opts = RunOptions {
+        jobs: jobs.unwrap_or_else(default_jobs),
+        progress: if quiet {
+            Progress::Quiet
+        } else {
+            Progress::Auto
+        },
+        only: None,
+        telemetry: Some(write_telemetry),
+    };
+    let started = std::time::Instant::now();
+    let result = runner::run_sweep(&plan, out, &opts)
+        .and_then(|report| runner::write_tables(out, &plan, &report.records).map(|_| report));
+    match result {
+        Ok(report) => {
+            println!(
+                "{} runs ({} run now, {} done before), {} failed, {:.1} s; results in {}",
+                report.records.len(),
+                report.ran,
+                report.skipped,
+                report.failed,
+                started.elapsed().as_secs_f64(),
+                out.display()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("sweep run: {e:#}");
+            1
         }
     }
 }

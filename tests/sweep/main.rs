@@ -2,3 +2,4 @@
 //! outputs, the statistics of the report, and the command line.
 
 mod plan;
+mod run;
