@@ -96,7 +96,7 @@ enum SweepCommand {
     Run {
         /// Sweep spec file (JSON).
         spec: PathBuf,
-        /// Output directory: runs/, runs.csv, timings.csv, report.json, report.md.
+        /// Output directory: sweep.json, runs/, runs.csv, timings.csv, report.json, report.md.
         #[arg(long)]
         out: PathBuf,
         /// Worker threads (default: every core).

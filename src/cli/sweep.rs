@@ -99,7 +99,7 @@ pub fn run_command(spec: &Path, out: &Path, jobs: Option<usize>, quiet: bool) ->
     };
     let started = std::time::Instant::now();
     let result = runner::run_sweep(&plan, out, &opts)
-        .and_then(|report| runner::write_tables(out, &plan, &report.records).map(|_| report));
+        .and_then(|report| runner::write_outputs(out, &plan, &report.records).map(|_| report));
     match result {
         Ok(report) => {
             println!(

@@ -317,9 +317,10 @@ pub fn run_sweep(plan: &Plan, dir: &Path, opts: &RunOptions) -> anyhow::Result<R
     })
 }
 
-/// Writes `runs.csv` (one row per record, in run order) and `timings.csv` (each run's wall
-/// time, kept apart so `runs.csv` is the same on any machine and any number of threads).
-pub fn write_tables(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::Result<()> {
+/// Writes `runs.csv` (one row per record, in run order), `timings.csv` (each run's wall
+/// time, kept apart so `runs.csv` is the same on any machine and any number of threads),
+/// `report.json` and `report.md`.
+pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::Result<()> {
     let csv = super::record::runs_csv(&plan.pointers(), records);
     write_atomic(&dir.join("runs.csv"), csv.as_bytes())?;
     let mut timings = String::from("run,wall_time_s\n");
@@ -331,5 +332,12 @@ pub fn write_tables(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::R
         timings.push('\n');
     }
     write_atomic(&dir.join("timings.csv"), timings.as_bytes())?;
+    let report = super::report::build(plan, records);
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_atomic(&dir.join("report.json"), json.as_bytes())?;
+    write_atomic(
+        &dir.join("report.md"),
+        super::report::markdown(&report).as_bytes(),
+    )?;
     Ok(())
 }

@@ -2,4 +2,5 @@
 //! outputs, the statistics of the report, and the command line.
 
 mod plan;
+mod report;
 mod run;

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use auvswarm::sweep::runner::{Progress, RunOptions, run_sweep, write_tables};
+use auvswarm::sweep::runner::{Progress, RunOptions, run_sweep, write_outputs};
 use auvswarm::sweep::{Plan, SweepSpec};
 use serde_json::{Value, json};
 
@@ -24,7 +24,7 @@ fn opts(jobs: usize) -> RunOptions {
 
 fn run_into(plan: &Plan, dir: &Path, jobs: usize) -> auvswarm::sweep::runner::RunReport {
     let report = run_sweep(plan, dir, &opts(jobs)).unwrap();
-    write_tables(dir, plan, &report.records).unwrap();
+    write_outputs(dir, plan, &report.records).unwrap();
     report
 }
 
