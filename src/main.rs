@@ -105,6 +105,18 @@ enum SweepCommand {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Run only shard K of N (runs with index ≡ K mod N); without it, a Slurm job
+        /// array's or a Kubernetes Indexed Job's variables give the shard (docs/sweeps.md).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+    },
+    /// Merge the directories of a sharded sweep into the outputs of one unsharded run.
+    Merge {
+        /// Output directory.
+        out: PathBuf,
+        /// The shards' directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
     },
 }
 
@@ -161,7 +173,9 @@ fn main() {
                 out,
                 jobs,
                 quiet,
-            } => auvswarm::cli::sweep::run_command(&spec, &out, jobs, quiet),
+                shard,
+            } => auvswarm::cli::sweep::run_command(&spec, &out, jobs, quiet, shard.as_deref()),
+            SweepCommand::Merge { out, dirs } => auvswarm::cli::sweep::merge_command(&out, &dirs),
         },
         Some(Command::Scenario { name, preset, seed }) => {
             auvswarm::cli::run::scenario_command(name.as_deref(), &preset.params(seed))

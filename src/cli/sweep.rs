@@ -6,6 +6,7 @@ use anyhow::Context;
 
 use crate::core::sim::Simulation;
 use crate::sweep::runner::{self, Progress, RunOptions};
+use crate::sweep::shard::{self, Shard};
 use crate::sweep::{Plan, SweepSpec};
 
 /// Reads and expands a spec file; the error says which field or run is at fault.
@@ -73,9 +74,28 @@ pub fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-/// `auvswarm sweep run SPEC --out DIR`: runs (or resumes) the sweep and writes its tables;
-/// exit 2 on a bad spec or a directory of another spec, 1 on an I/O error.
-pub fn run_command(spec: &Path, out: &Path, jobs: Option<usize>, quiet: bool) -> i32 {
+/// `auvswarm sweep run SPEC --out DIR [--shard K/N]`: runs (or resumes) the sweep, or one
+/// shard of it (`--shard`, else a Slurm array's or an Indexed Job's variables), and writes
+/// its outputs (a shard only its records: `sweep merge` writes the outputs). Exit 2 on a bad
+/// spec, shard or a directory of another spec, 1 on an I/O error.
+pub fn run_command(
+    spec: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    quiet: bool,
+    shard: Option<&str>,
+) -> i32 {
+    let shard = match shard {
+        Some(text) => Shard::parse(text).map(Some),
+        None => Shard::from_env(|name| std::env::var(name).ok()),
+    };
+    let shard = match shard {
+        Ok(s) => s.filter(|s| s.count > 1),
+        Err(e) => {
+            eprintln!("sweep run: {e}");
+            return super::EXIT_BAD_INPUT;
+        }
+    };
     let plan = match load_plan(spec) {
         Ok(p) => p,
         Err(e) => {
@@ -94,16 +114,22 @@ pub fn run_command(spec: &Path, out: &Path, jobs: Option<usize>, quiet: bool) ->
         } else {
             Progress::Auto
         },
-        only: None,
+        only: shard.map(|s| s.runs(plan.runs())),
         telemetry: Some(write_telemetry),
     };
     let started = std::time::Instant::now();
-    let result = runner::run_sweep(&plan, out, &opts)
-        .and_then(|report| runner::write_outputs(out, &plan, &report.records).map(|_| report));
+    let result = runner::run_sweep(&plan, out, &opts).and_then(|report| match shard {
+        Some(_) => Ok(report),
+        None => runner::write_outputs(out, &plan, &report.records).map(|_| report),
+    });
     match result {
         Ok(report) => {
+            let what = match shard {
+                Some(s) => format!("shard {}/{} of {} runs: ", s.index, s.count, plan.runs()),
+                None => String::new(),
+            };
             println!(
-                "{} runs ({} run now, {} done before), {} failed, {:.1} s; results in {}",
+                "{what}{} runs ({} run now, {} done before), {} failed, {:.1} s; results in {}",
                 report.records.len(),
                 report.ran,
                 report.skipped,
@@ -111,10 +137,33 @@ pub fn run_command(spec: &Path, out: &Path, jobs: Option<usize>, quiet: bool) ->
                 started.elapsed().as_secs_f64(),
                 out.display()
             );
+            if shard.is_some() {
+                println!("merge the shards' directories with: auvswarm sweep merge OUT DIR...");
+            }
             0
         }
         Err(e) => {
             eprintln!("sweep run: {e:#}");
+            1
+        }
+    }
+}
+
+/// `auvswarm sweep merge OUT DIR...`: the shards' records into the outputs of one run; exit 1
+/// (with the missing run indices) when the shards do not make the whole sweep.
+pub fn merge_command(out: &Path, dirs: &[std::path::PathBuf]) -> i32 {
+    match shard::merge(out, dirs) {
+        Ok((plan, runs)) => {
+            println!(
+                "merged {runs} runs of spec sha256 {} from {} directories into {}",
+                plan.hash(),
+                dirs.len(),
+                out.display()
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("sweep merge: {e}");
             1
         }
     }

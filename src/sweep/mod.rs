@@ -4,7 +4,8 @@
 //! `plan` expands the spec into runs (run i a pure function of the spec and i) and builds
 //! each run's scenario through the core's validation; `record` is a finished run and
 //! `runs.csv`; `runner` the local thread pool with its atomic, resumable directory;
-//! `stats` and `report` the per-group statistics and paired comparisons. Synchronous like the core; the
+//! `stats` and `report` the per-group statistics and paired comparisons; `shard` one
+//! machine's share of a sweep and the merge of the shards. Synchronous like the core; the
 //! command line calls it and it never calls the command line.
 
 pub mod plan;
@@ -12,6 +13,7 @@ pub mod record;
 pub mod report;
 pub mod runner;
 pub mod sample;
+pub mod shard;
 pub mod spec;
 pub mod stats;
 

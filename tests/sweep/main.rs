@@ -4,3 +4,4 @@
 mod plan;
 mod report;
 mod run;
+mod shard;

@@ -178,6 +178,8 @@ fn sweep_run_on_the_command_line_writes_the_tables_and_refuses_another_spec_with
     let out = dir.path().join("out");
     let spec = Path::new(env!("CARGO_MANIFEST_DIR")).join("api/sweeps/small.json");
     let o = Command::new(env!("CARGO_BIN_EXE_auvswarm"))
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .env_remove("JOB_COMPLETION_INDEX")
         .args(["sweep", "run"])
         .arg(&spec)
         .arg("--out")
