@@ -334,8 +334,8 @@ pub fn markdown(r: &Report) -> String {
             out,
             "| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"
         );
-        for (name, d) in &g.metrics {
-            match d {
+        for name in METRICS {
+            match &g.metrics[name] {
                 Some(d) => {
                     let _ = writeln!(
                         out,

@@ -70,13 +70,14 @@ pub fn record_path(dir: &Path, index: u64) -> PathBuf {
 }
 
 /// Writes `bytes` to `path` through a temporary file beside it and a rename, so a reader
-/// (or a resumed sweep) sees the whole file or none.
+/// (or a resumed sweep) sees the whole file or none. The temporary name carries the process
+/// id: shards sharing a directory each rename their own file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     std::fs::write(&tmp, bytes)?;
     std::fs::rename(&tmp, path)
 }

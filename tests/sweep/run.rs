@@ -113,7 +113,7 @@ fn a_rerun_resumes_and_redoes_only_the_runs_cut_off() {
     for k in [3, 8] {
         std::fs::remove_file(auvswarm::sweep::runner::record_path(dir.path(), k)).unwrap();
     }
-    std::fs::write(dir.path().join("runs/.00000003.json.tmp"), "{\"ind").unwrap();
+    std::fs::write(dir.path().join("runs/.00000003.json.999.tmp"), "{\"ind").unwrap();
     std::fs::write(
         auvswarm::sweep::runner::record_path(dir.path(), 5),
         "{\"index\": 5, tru",
