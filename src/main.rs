@@ -99,8 +99,8 @@ enum SweepCommand {
         /// Output directory: sweep.json, runs/, runs.csv, timings.csv, report.json, report.md.
         #[arg(long)]
         out: PathBuf,
-        /// Worker threads (default: every core).
-        #[arg(long)]
+        /// Worker threads, at least 1 (default: every core).
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
         jobs: Option<usize>,
         /// No progress output.
         #[arg(long, short)]

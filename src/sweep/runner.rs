@@ -136,6 +136,7 @@ pub fn run_one(
     let (run, mut scenario) = match plan.build(index) {
         Ok(built) => built,
         Err(e) => {
+            // Not reached after `Plan::validate`; should it be, the sweep still gets a row.
             let run = super::plan::Run {
                 index,
                 point: 0,

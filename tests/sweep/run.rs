@@ -213,4 +213,14 @@ fn sweep_run_on_the_command_line_writes_the_tables_and_refuses_another_spec_with
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("holds a sweep of another spec"));
+    let o = Command::new(env!("CARGO_BIN_EXE_auvswarm"))
+        .args(["sweep", "run"])
+        .arg(&spec)
+        .arg("--out")
+        .arg(dir.path().join("zero"))
+        .args(["--jobs", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("invalid value '0' for '--jobs"));
 }
