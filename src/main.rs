@@ -71,6 +71,11 @@ enum Command {
         #[arg(long, value_name = "SCHEME")]
         integration: Option<String>,
     },
+    /// Sweeps: many runs of one scenario over seeds, controllers and parameters (see docs/sweeps.md).
+    Sweep {
+        #[command(subcommand)]
+        command: SweepCommand,
+    },
     /// Print a built-in scenario as JSON (without a name: list the presets).
     Scenario {
         /// Preset name.
@@ -81,6 +86,41 @@ enum Command {
         /// The scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Expand a sweep spec, validate every run's scenario and print the runs and their count.
+    Plan {
+        /// Sweep spec file (JSON; format in api/sweeps/README.md).
+        spec: PathBuf,
+    },
+    /// Run a sweep on this machine (resuming one cut off in the same directory).
+    Run {
+        /// Sweep spec file (JSON).
+        spec: PathBuf,
+        /// Output directory: sweep.json, runs/, runs.csv, timings.csv, report.json, report.md.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads, at least 1 (default: every core).
+        #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+        jobs: Option<usize>,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Run only shard K of N (runs with index ≡ K mod N); without it, a Slurm job
+        /// array's or a Kubernetes Indexed Job's variables give the shard (docs/sweeps.md).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+    },
+    /// Merge the directories of a sharded sweep into the outputs of one unsharded run.
+    Merge {
+        /// Output directory.
+        out: PathBuf,
+        /// The shards' directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
     },
 }
 
@@ -132,6 +172,17 @@ fn main() {
                 }
             }
         }
+        Some(Command::Sweep { command }) => match command {
+            SweepCommand::Plan { spec } => auvswarm::cli::sweep::plan_command(&spec),
+            SweepCommand::Run {
+                spec,
+                out,
+                jobs,
+                quiet,
+                shard,
+            } => auvswarm::cli::sweep::run_command(&spec, &out, jobs, quiet, shard.as_deref()),
+            SweepCommand::Merge { out, dirs } => auvswarm::cli::sweep::merge_command(&out, &dirs),
+        },
         Some(Command::Scenario { name, preset, seed }) => {
             auvswarm::cli::run::scenario_command(name.as_deref(), &preset.params(seed))
         }
