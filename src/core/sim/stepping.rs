@@ -16,7 +16,7 @@ use crate::core::scenario::{
     IntegrationParams, IntegrationScheme, LostBehaviour, ObserverMethod, Scenario,
 };
 use crate::core::vehicle::PlantState;
-use crate::core::vehicle::kinematics::Pose;
+use crate::core::vehicle::kinematics::{Attitude, Pose};
 
 /// Plant and observer of one follower, integrated as one state so they share each stage's pose.
 #[derive(Clone, Copy)]
@@ -317,24 +317,25 @@ impl Multirate {
         for p in 0..self.plant_steps {
             let tp = t + p as f64 * self.big_h;
             let x0 = x;
+            // Every pose of the step from the step's first one by angle addition (no libm
+            // call; a fresh one when an angle moved more than the series takes).
+            let near = |eta: &Vector6| -> Result<Pose, Failure> {
+                let att = pose0
+                    .attitude
+                    .advanced(&x0.eta, eta)
+                    .unwrap_or_else(|| Attitude::new(eta));
+                Pose::of(att).map_err(err)
+            };
             let hh = 0.5 * self.big_h;
             let k1 = plant.derivative_at(tp, &pose0, &x0, &tau_sat, vc);
             let y = x0 + k1 * hh;
-            let k2 =
-                plant.derivative_at(tp + hh, &Pose::new(&y.eta).map_err(err)?, &y, &tau_sat, vc);
+            let k2 = plant.derivative_at(tp + hh, &near(&y.eta)?, &y, &tau_sat, vc);
             let y = x0 + k2 * hh;
-            let k3 =
-                plant.derivative_at(tp + hh, &Pose::new(&y.eta).map_err(err)?, &y, &tau_sat, vc);
+            let k3 = plant.derivative_at(tp + hh, &near(&y.eta)?, &y, &tau_sat, vc);
             let y = x0 + k3 * self.big_h;
-            let k4 = plant.derivative_at(
-                tp + self.big_h,
-                &Pose::new(&y.eta).map_err(err)?,
-                &y,
-                &tau_sat,
-                vc,
-            );
+            let k4 = plant.derivative_at(tp + self.big_h, &near(&y.eta)?, &y, &tau_sat, vc);
             x = x0 + (k1 + (k2 + k3) * 2.0 + k4) * (self.big_h / 6.0);
-            let pose1 = Pose::new(&x.eta).map_err(err)?;
+            let pose1 = near(&x.eta)?;
             let eta_dot0 = k1.eta;
             let eta_dot1 = eta_rate(&pose1, &x.v);
             let at = |k: usize| -> Vector6 {
@@ -348,7 +349,7 @@ impl Multirate {
                     (x0.eta, pose0)
                 } else {
                     let e = at(k0);
-                    (e, Pose::new(&e).map_err(err)?)
+                    (e, near(&e)?)
                 };
                 let (f_hat, g_tau) =
                     nominal.earth_f_and_g_tau(&pose_start, &eso.x2_hat, &m_inv_tau);

@@ -12,6 +12,9 @@ use crate::core::math::{Matrix3, Matrix6, Vector3, Vector6, skew};
 /// Smallest |cos θ| for which `T(φ,θ)` is evaluated (MODEL §1).
 pub const COS_THETA_MIN: f64 = 1e-9;
 
+/// Largest angle change, rad, that [`Attitude::advanced`] takes by series.
+pub const ANGLE_STEP_MAX: f64 = 0.1;
+
 /// Sines and cosines of the three Euler angles, computed once and shared by every matrix of a
 /// derivative evaluation (each stage of RK4 needs R, T and sometimes J̇ at the same attitude).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +51,44 @@ impl Attitude {
             cpsi,
             theta: eta[4],
         }
+    }
+
+    /// The attitude of `eta` from this one's trigonometry at `base` by the angle-addition
+    /// formulas, `sin(a + δ) = sin a cos δ + cos a sin δ`, with sin δ and cos δ by their Taylor
+    /// series: no libm call, within a few ulp of [`Attitude::new`]. `None` when an angle moved
+    /// by more than [`ANGLE_STEP_MAX`] rad or is not finite (the caller computes it afresh).
+    #[inline]
+    pub fn advanced(&self, base: &Vector6, eta: &Vector6) -> Option<Self> {
+        let d = [eta[3] - base[3], eta[4] - base[4], eta[5] - base[5]];
+        if !d.iter().all(|x| x.abs() <= ANGLE_STEP_MAX) {
+            return None;
+        }
+        let sc = d.map(|x| {
+            // |δ| ≤ 0.1: the next terms are below 1e-19 (sin: δ^11/11!, cos: δ^12/12!).
+            let x2 = x * x;
+            let s = x
+                * (1.0
+                    + x2 * (-1.0 / 6.0
+                        + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362_880.0)))));
+            let c = 1.0
+                + x2 * (-0.5
+                    + x2 * (1.0 / 24.0
+                        + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (-1.0 / 3_628_800.0)))));
+            (s, c)
+        });
+        let add = |s0: f64, c0: f64, (s, c): (f64, f64)| (s0 * c + c0 * s, c0 * c - s0 * s);
+        let (sphi, cphi) = add(self.sphi, self.cphi, sc[0]);
+        let (sth, cth) = add(self.sth, self.cth, sc[1]);
+        let (spsi, cpsi) = add(self.spsi, self.cpsi, sc[2]);
+        Some(Attitude {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+            theta: eta[4],
+        })
     }
 
     /// `Err(Singular)` when |cos θ| < [`COS_THETA_MIN`] (T and T⁻¹ of J are undefined there),
@@ -187,7 +228,12 @@ impl Pose {
     /// The pose of `eta`; `Err(Singular)` near θ = ±90°.
     #[inline]
     pub fn new(eta: &Vector6) -> Result<Self, SimError> {
-        let attitude = Attitude::new(eta);
+        Pose::of(Attitude::new(eta))
+    }
+
+    /// The pose of a computed attitude; `Err(Singular)` near θ = ±90°.
+    #[inline]
+    pub fn of(attitude: Attitude) -> Result<Self, SimError> {
         attitude.check()?;
         Ok(Pose {
             attitude,
@@ -248,6 +294,39 @@ pub(crate) fn block_diag(a: &Matrix3, b: &Matrix3) -> Matrix6 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The series attitude agrees with libm's sines and cosines to rounding (absolute 4e-16 on
+    /// unit quantities), across the whole circle and the largest step it takes.
+    #[test]
+    fn advanced_attitude_matches_sin_cos() {
+        let mut worst = 0.0f64;
+        for i in 0..2000 {
+            let a = -7.0 + i as f64 * 0.007;
+            let base = Vector6::new(0.0, 0.0, 0.0, a, 0.5 * a, -a);
+            let att0 = Attitude::new(&base);
+            for d in [0.0, 1e-9, -3e-4, 0.01, -0.05, 0.999 * ANGLE_STEP_MAX] {
+                let eta = base + Vector6::new(0.0, 0.0, 0.0, d, -d, 0.5 * d);
+                let got = att0.advanced(&base, &eta).unwrap();
+                let want = Attitude::new(&eta);
+                for (g, w) in [
+                    (got.sphi, want.sphi),
+                    (got.cphi, want.cphi),
+                    (got.sth, want.sth),
+                    (got.cth, want.cth),
+                    (got.spsi, want.spsi),
+                    (got.cpsi, want.cpsi),
+                ] {
+                    worst = worst.max((g - w).abs());
+                }
+            }
+        }
+        assert!(worst <= 4e-16, "{worst:e}");
+        let base = Vector6::zeros();
+        let far = Vector6::new(0.0, 0.0, 0.0, 0.0, ANGLE_STEP_MAX * 1.01, 0.0);
+        assert!(Attitude::new(&base).advanced(&base, &far).is_none());
+        let nan = Vector6::new(0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0);
+        assert!(Attitude::new(&base).advanced(&base, &nan).is_none());
+    }
 
     #[test]
     fn t_inverse_is_inverse() {
