@@ -1,37 +1,61 @@
-//! Whole-scenario benchmarks: the paper scenario end to end, the cost per sample of generated
-//! swarms of 5, 20, 100 and 1000 followers, and the CLI's output writing (telemetry.csv alone,
-//! and every output file). `cargo run --release --example timings` prints the same figures as
+//! Whole-scenario benchmarks, under the coupled and the multirate integration: the paper
+//! scenario end to end, the cost per sample of generated swarms of 5, 20, 100 and 1000
+//! followers, and the CLI's output writing (telemetry.csv alone, and every output file). `cargo run --release --example timings` prints the same figures as
 //! one table.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 
-use auvswarm::core::scenario;
+use auvswarm::core::scenario::{self, IntegrationParams, IntegrationScheme, ObserverMethod};
 use auvswarm::core::sim::Simulation;
+
+/// The scheme by its `--integration` name (docs/integration.md).
+fn integration(name: &str) -> IntegrationParams {
+    let (scheme, observer_method) = match name {
+        "multirate" => (IntegrationScheme::Multirate, ObserverMethod::Rk4),
+        "multirate-rk3" => (IntegrationScheme::Multirate, ObserverMethod::Rk3),
+        _ => (IntegrationScheme::Coupled, ObserverMethod::Rk4),
+    };
+    IntegrationParams {
+        scheme,
+        observer_method,
+        ..IntegrationParams::default()
+    }
+}
+
+const SCHEMES: [&str; 3] = ["coupled", "multirate", "multirate-rk3"];
 
 fn paper_scenario(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_scenario");
     g.sample_size(10);
     g.throughput(Throughput::Elements(10_000));
-    g.bench_function("100s_5_followers", |b| {
-        b.iter(|| {
-            let mut sim = Simulation::new(scenario::paper(), Some(1)).unwrap();
-            sim.run_to_end();
-            black_box(sim.step_index())
-        })
-    });
+    for name in SCHEMES {
+        let mut s = scenario::paper();
+        s.integration = integration(name);
+        g.bench_with_input(BenchmarkId::new("100s_5_followers", name), &s, |b, s| {
+            b.iter(|| {
+                let mut sim = Simulation::new(s.clone(), Some(1)).unwrap();
+                sim.run_to_end();
+                black_box(sim.step_index())
+            })
+        });
+    }
     g.finish();
 }
 
 fn swarm_per_sample(c: &mut Criterion) {
     let mut g = c.benchmark_group("swarm_100_samples");
     g.sample_size(10);
-    for n in [5usize, 20, 100, 1000] {
+    for (n, name) in [5usize, 20, 100, 1000]
+        .into_iter()
+        .flat_map(|n| ["coupled", "multirate"].map(|name| (n, name)))
+    {
         g.throughput(Throughput::Elements(100 * n as u64));
-        g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, &n| {
+        g.bench_with_input(BenchmarkId::new(name, n), &n, |b, &n| {
             b.iter_batched(
                 || {
                     let mut s = scenario::swarm(n);
+                    s.integration = integration(name);
                     s.telemetry.every = 10;
                     Simulation::new(s, Some(1)).unwrap()
                 },
