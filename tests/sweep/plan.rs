@@ -398,4 +398,11 @@ fn the_shipped_specs_expand_and_validate() {
     assert_eq!(s.current, auvswarm::core::scenario::paper().current);
     let small = auvswarm::cli::sweep::load_plan(&dir.join("small.json")).unwrap();
     assert_eq!(small.runs(), 12);
+    let integration = auvswarm::cli::sweep::load_plan(&dir.join("integration.json")).unwrap();
+    assert_eq!(integration.runs(), 60);
+    let (_, s) = integration.build(59).unwrap();
+    assert_eq!(
+        s.integration.observer_method,
+        auvswarm::core::scenario::ObserverMethod::Rk3
+    );
 }
