@@ -149,8 +149,9 @@ pub fn run_one(
     };
     let keep = plan.keeps_telemetry(index) && telemetry.is_some();
     if !keep {
-        // One sample's rows: the summary never reads the telemetry, and a sweep of
-        // thousands of runs should not hold every sample of each.
+        // The first sample's rows only: the summary never reads the telemetry, and a sweep
+        // of thousands of runs should neither build nor hold every sample of each.
+        scenario.telemetry.every = u32::MAX;
         scenario.telemetry.max_rows = scenario.followers.len().max(1);
     }
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
