@@ -132,6 +132,19 @@ pub fn run_one(
     dir: &Path,
     telemetry: Option<TelemetryWriter>,
 ) -> RunRecord {
+    run_one_until(plan, index, dir, telemetry, &|| false).expect("a run never asked to stop")
+}
+
+/// As [`run_one`], but `stop` is asked after every sample and the run ends there, without a
+/// record (`None`), once it says so: the server's cancel. The samples run are the engine's
+/// own step loop, so a run not stopped is the same run as `run_to_end`'s.
+pub fn run_one_until(
+    plan: &Plan,
+    index: u64,
+    dir: &Path,
+    telemetry: Option<TelemetryWriter>,
+    stop: &dyn Fn() -> bool,
+) -> Option<RunRecord> {
     let start = Instant::now();
     let (run, mut scenario) = match plan.build(index) {
         Ok(built) => built,
@@ -144,7 +157,11 @@ pub fn run_one(
                 controller: String::new(),
                 values: Vec::new(),
             };
-            return RunRecord::failed(&run, e.to_string(), start.elapsed().as_secs_f64());
+            return Some(RunRecord::failed(
+                &run,
+                e.to_string(),
+                start.elapsed().as_secs_f64(),
+            ));
         }
     };
     let keep = plan.keeps_telemetry(index) && telemetry.is_some();
@@ -156,7 +173,11 @@ pub fn run_one(
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let mut sim = Simulation::new(scenario, None).map_err(|e| e.to_string())?;
         let started = Instant::now();
-        sim.run_to_end();
+        while sim.step().running {
+            if stop() {
+                return Ok(None);
+            }
+        }
         let wall = started.elapsed().as_secs_f64();
         let mut summary = sim.summary();
         summary.wall_time_s = Some(wall);
@@ -166,11 +187,12 @@ pub fn run_one(
                 .and_then(|_| write(&path, &sim))
                 .map_err(|e| format!("writing {}: {e}", path.display()))?;
         }
-        Ok::<_, String>(summary)
+        Ok::<_, String>(Some(summary))
     }));
     let wall = start.elapsed().as_secs_f64();
-    match outcome {
-        Ok(Ok(summary)) => RunRecord::finished(&run, summary, wall),
+    Some(match outcome {
+        Ok(Ok(Some(summary))) => RunRecord::finished(&run, summary, wall),
+        Ok(Ok(None)) => return None,
         Ok(Err(reason)) => RunRecord::failed(&run, reason, wall),
         Err(panic) => {
             let what = panic
@@ -180,7 +202,7 @@ pub fn run_one(
                 .unwrap_or_else(|| "unknown".into());
             RunRecord::failed(&run, format!("the engine panicked: {what}"), wall)
         }
-    }
+    })
 }
 
 /// Progress shown while a sweep runs: a bar on a terminal, a plain line every few seconds
