@@ -1093,6 +1093,209 @@ paths:
         default:
           $ref: "#/components/responses/Error"
   # --- recording & foxglove (end) ---
+  # --- sweeps (begin) ---
+  /v1/sweeps:
+    post:
+      operationId: create_sweep
+      summary: Run a sweep
+      description: |
+        The body is a sweep spec (`api/sweeps/README.md`): a base scenario, controllers, seeds
+        and swept parameters at JSON pointers. Every run is expanded and its scenario built and
+        validated before anything runs; the first bad one is 422 `invalid_input` naming the run
+        and the pointer (`run 4: parameter /current/mu: current.mu: must be finite and > 0,
+        1/s (got -3)`), a bad spec field names the field (`seeds: give at least one seed`).
+        The runs then run on the server's sweep threads, below the sessions' priority; the
+        sweep is kept in memory (a restart loses it, as it loses sessions).
+
+        Limits (server flags, defaults in the README): more runs than `max_sweep_runs`, a run
+        over the sessions' `max_followers` or `max_duration_s` (named `/followers`,
+        `/duration_s`), or more work than `max_sweep_follower_samples` (control samples ×
+        followers, summed over the runs) is 422; `max_sweeps` sweeps already queued or running
+        is 429. `keep` is refused (422): the server keeps no per-run telemetry.
+      tags: [sweeps]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/SweepSpec"
+            examples:
+              current_strength:
+                summary: Both controllers on the same three seeds at two current strengths, 20 s each.
+                value: { "name": "small", "base": { "preset": "paper" }, "controllers": ["ppfntsmc", "ftitsmc"], "seeds": { "from": 1, "count": 3 }, "parameters": [{ "pointer": "/duration_s", "values": [20] }, { "pointer": "/current/mu", "range": { "from": 1.5, "to": 3, "count": 2 } }] }
+      responses:
+        "201":
+          description: Queued; `Location` is the sweep's URL.
+          headers:
+            Location:
+              description: "`/v1/sweeps/{id}`"
+              schema:
+                type: string
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepResponse"
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "413":
+          $ref: "#/components/responses/Error"
+        "415":
+          $ref: "#/components/responses/Error"
+        "422":
+          $ref: "#/components/responses/Error"
+        "429":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+    get:
+      operationId: list_sweeps
+      summary: Every sweep
+      description: Queued, running and finished sweeps, in creation order (the oldest finished ones beyond `max_sweeps_kept` are forgotten).
+      tags: [sweeps]
+      responses:
+        "200":
+          description: The sweeps.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepListResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sweeps/{id}:
+    parameters:
+      - $ref: "#/components/parameters/SweepId"
+    get:
+      operationId: get_sweep
+      summary: One sweep
+      description: State (`queued`, `running`, `done`, `cancelled`, `failed`), runs done, failed and total, elapsed time and ETA.
+      tags: [sweeps]
+      responses:
+        "200":
+          description: The sweep.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+    delete:
+      operationId: delete_sweep
+      summary: Cancel a sweep, or forget a finished one
+      description: A queued or running sweep is cancelled (no run starts after this, running runs stop at their next sample) and stays, `cancelled`, with the runs finished so far; a finished sweep (done, cancelled, failed) is forgotten.
+      tags: [sweeps]
+      responses:
+        "204":
+          description: Cancelled, or forgotten.
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sweeps/{id}/runs:
+    parameters:
+      - $ref: "#/components/parameters/SweepId"
+    get:
+      operationId: get_sweep_runs
+      summary: The finished runs
+      description: |
+        The runs finished so far with index `from` or more, in run order, at most `limit`
+        of them; `next` is where the next page starts. `format=csv` is the CLI's `runs.csv`
+        (header and those rows): once the sweep is done and without `from` or `limit`, the same
+        bytes as `auvswarm sweep run` writes for the same spec. Bad query values are 400.
+      tags: [sweeps]
+      parameters:
+        - name: format
+          in: query
+          schema:
+            type: string
+            enum: [json, csv]
+            default: json
+        - name: from
+          in: query
+          description: First run index (default 0).
+          schema:
+            type: integer
+            minimum: 0
+            maximum: 18446744073709551615
+        - name: limit
+          in: query
+          description: Most runs to return (default all).
+          schema:
+            type: integer
+            minimum: 1
+            maximum: 18446744073709551615
+      responses:
+        "200":
+          description: The runs.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepRunsResponse"
+            text/csv:
+              schema:
+                type: string
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sweeps/{id}/report:
+    parameters:
+      - $ref: "#/components/parameters/SweepId"
+    get:
+      operationId: get_sweep_report
+      summary: The report
+      description: |
+        The CLI's `report.json` (`format=md`: `report.md`) over the runs finished so far; once
+        the sweep is done, the same bytes as `auvswarm sweep run` writes for the same spec. Per
+        group (controller × point): outcome counts, success rate with its Wilson 95 % interval,
+        each metric's mean, sd, p5, p50, p95 and a bootstrap interval of its median; paired
+        comparisons between controllers on the same seeds. Bad query values are 400.
+      tags: [sweeps]
+      parameters:
+        - name: format
+          in: query
+          schema:
+            type: string
+            enum: [json, md]
+            default: json
+      responses:
+        "200":
+          description: The report.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepReport"
+            text/markdown:
+              schema:
+                type: string
+        "400":
+          $ref: "#/components/responses/Error"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  # --- sweeps (end) ---
 components:
   securitySchemes:
     bearerAuth:
@@ -1110,6 +1313,14 @@ components:
       in: path
       required: true
       description: The session's id (a UUID); anything else names no session (404 `session_not_found`).
+      schema:
+        type: string
+        format: uuid
+    SweepId:
+      name: id
+      in: path
+      required: true
+      description: The sweep's id (a UUID); anything else names no sweep (404 `not_found`).
       schema:
         type: string
         format: uuid
@@ -2172,6 +2383,401 @@ components:
         reconfigurations:
           type: array
           items: { $ref: "#/components/schemas/Reconfiguration" }
+    # --- sweep schemas (begin) ---
+    SweepSpec:
+      description: A sweep spec, as in `api/sweeps/README.md`. Unknown fields are refused.
+      type: object
+      additionalProperties: false
+      required: [base, seeds]
+      properties:
+        name:
+          type: string
+        base:
+          description: Exactly one of `preset` (with the preset's parameters beside it) or `scenario`.
+          type: object
+          additionalProperties: false
+          properties:
+            preset:
+              type: string
+            scenario:
+              $ref: "#/components/schemas/Scenario"
+            followers:
+              type: integer
+              minimum: 0
+              maximum: 18446744073709551615
+            layout:
+              type: string
+            spacing:
+              type: number
+        controllers:
+          description: Each a controller name (`ppfntsmc`, `ftitsmc`) or a controller object with its `kind`.
+          type: array
+          items:
+            oneOf:
+              - type: string
+              - type: object
+        seeds:
+          oneOf:
+            - type: object
+              additionalProperties: false
+              required: [from, count]
+              properties:
+                from:
+                  type: integer
+                  minimum: 0
+                  maximum: 18446744073709551615
+                count:
+                  type: integer
+                  minimum: 0
+                  maximum: 18446744073709551615
+            - type: array
+              items:
+                type: integer
+                minimum: 0
+                maximum: 18446744073709551615
+        parameters:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepParameter"
+        combine:
+          type: string
+          enum: [grid, zip, lhs, sobol, random]
+        samples:
+          type: integer
+          minimum: 0
+          maximum: 18446744073709551615
+        seed:
+          type: integer
+          minimum: 0
+          maximum: 18446744073709551615
+        keep:
+          description: Refused by the server (it keeps no per-run telemetry); `auvswarm sweep run` takes it.
+          type: array
+          items:
+            type: string
+            enum: [telemetry]
+        keep_runs:
+          type: array
+          items:
+            type: integer
+            minimum: 0
+            maximum: 18446744073709551615
+    SweepParameter:
+      description: A JSON pointer into the scenario and exactly one source of its values.
+      type: object
+      additionalProperties: false
+      required: [pointer]
+      properties:
+        pointer:
+          type: string
+        values:
+          type: array
+        range:
+          type: object
+          additionalProperties: false
+          required: [from, to, count]
+          properties:
+            from:
+              type: number
+            to:
+              type: number
+            count:
+              type: integer
+              minimum: 0
+              maximum: 18446744073709551615
+            scale:
+              type: string
+              enum: [linear, log]
+        uniform:
+          $ref: "#/components/schemas/SweepBounds"
+        log_uniform:
+          $ref: "#/components/schemas/SweepBounds"
+        normal:
+          type: object
+          additionalProperties: false
+          required: [mean, sd]
+          properties:
+            mean:
+              type: number
+            sd:
+              type: number
+    SweepBounds:
+      type: object
+      additionalProperties: false
+      required: [from, to]
+      properties:
+        from:
+          type: number
+        to:
+          type: number
+    SweepResponse:
+      type: object
+      additionalProperties: false
+      required: [sweep]
+      properties:
+        sweep:
+          $ref: "#/components/schemas/SweepInfo"
+    SweepListResponse:
+      type: object
+      additionalProperties: false
+      required: [sweeps]
+      properties:
+        sweeps:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepInfo"
+    SweepInfo:
+      type: object
+      additionalProperties: false
+      required: [id, name, state, spec_sha256, runs, points, controllers, parameters, elapsed_s, eta_s]
+      properties:
+        id:
+          type: string
+          format: uuid
+        name:
+          type: [string, "null"]
+        state:
+          type: string
+          enum: [queued, running, done, cancelled, failed]
+          description: "`queued` (no run started), `running`, `done` (every run finished; failed runs are rows with outcome `failed`), `cancelled` (by DELETE or shutdown), `failed` (stopped by a fault outside the runs)."
+        spec_sha256:
+          type: string
+          pattern: "^[0-9a-f]{64}$"
+          description: SHA-256 of the spec's canonical form, as in a sweep directory's `sweep.json`.
+        runs:
+          type: object
+          additionalProperties: false
+          required: [total, done, failed]
+          properties:
+            total:
+              type: integer
+              minimum: 0
+            done:
+              type: integer
+              minimum: 0
+              description: Runs finished, failed ones included.
+            failed:
+              type: integer
+              minimum: 0
+        points:
+          type: integer
+          minimum: 0
+        controllers:
+          type: array
+          items:
+            type: string
+        parameters:
+          type: array
+          description: The swept pointers, in the spec's order.
+          items:
+            type: string
+        elapsed_s:
+          type: number
+          minimum: 0
+          description: Wall time since the first run started, s (frozen once the sweep ends).
+        eta_s:
+          type: [number, "null"]
+          minimum: 0
+          description: Estimated wall time left, s (elapsed / done × remaining); null unless running with a run done.
+    SweepRunsResponse:
+      type: object
+      additionalProperties: false
+      required: [runs, next, done, total]
+      properties:
+        runs:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepRun"
+        next:
+          type: [integer, "null"]
+          minimum: 0
+          description: The `from` of the next page; null when no finished run lies beyond this one.
+        done:
+          type: integer
+          minimum: 0
+        total:
+          type: integer
+          minimum: 0
+    SweepRun:
+      description: One finished run, as its row of `runs.csv` plus its wall time.
+      type: object
+      additionalProperties: false
+      required: [index, point, seed, controller, parameters, outcome, reason, metrics, wall_time_s]
+      properties:
+        index:
+          type: integer
+          minimum: 0
+        point:
+          type: integer
+          minimum: 0
+        seed:
+          type: integer
+          minimum: 0
+        controller:
+          type: string
+        parameters:
+          type: object
+          description: Each swept parameter's value as written into the scenario, by pointer.
+        outcome:
+          type: string
+          enum: [held, violated, unsettled, failed]
+        reason:
+          type: [string, "null"]
+        metrics:
+          $ref: "#/components/schemas/SweepRunMetrics"
+        wall_time_s:
+          type: number
+          minimum: 0
+    SweepRunMetrics:
+      description: The columns of `runs.csv` after `reason` (`docs/sweeps.md`); null where the run has no value.
+      type: object
+      additionalProperties: false
+      required: [settling_time_s, bound_exits, samples_outside_bound, max_final_error, trigger_ratio, saturated_fraction, observer_rms_velocity, observer_rms_disturbance]
+      properties:
+        settling_time_s:
+          type: [number, "null"]
+        bound_exits:
+          type: integer
+          minimum: 0
+        samples_outside_bound:
+          type: integer
+          minimum: 0
+        max_final_error:
+          type: [number, "null"]
+        trigger_ratio:
+          type: [number, "null"]
+        saturated_fraction:
+          type: [number, "null"]
+        observer_rms_velocity:
+          type: [number, "null"]
+        observer_rms_disturbance:
+          type: [number, "null"]
+    SweepReport:
+      description: "`report.json` (`docs/sweeps.md`, The report)."
+      type: object
+      additionalProperties: false
+      required: [name, spec_sha256, runs, outcomes, groups, comparisons]
+      properties:
+        name:
+          type: [string, "null"]
+        spec_sha256:
+          type: string
+          pattern: "^[0-9a-f]{64}$"
+        runs:
+          type: integer
+          minimum: 0
+        outcomes:
+          $ref: "#/components/schemas/SweepOutcomes"
+        groups:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepGroup"
+        comparisons:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepComparison"
+    SweepOutcomes:
+      description: Runs per verdict.
+      type: object
+      additionalProperties:
+        type: integer
+        minimum: 0
+    SweepInterval:
+      type: array
+      minItems: 2
+      maxItems: 2
+      items:
+        type: number
+    SweepGroup:
+      type: object
+      additionalProperties: false
+      required: [controller, point, parameters, runs, outcomes, success_rate, success_ci95, metrics]
+      properties:
+        controller:
+          type: string
+        point:
+          type: integer
+          minimum: 0
+        parameters:
+          type: object
+        runs:
+          type: integer
+          minimum: 0
+        outcomes:
+          $ref: "#/components/schemas/SweepOutcomes"
+        success_rate:
+          type: number
+          minimum: 0
+          maximum: 1
+        success_ci95:
+          $ref: "#/components/schemas/SweepInterval"
+        metrics:
+          type: object
+          additionalProperties:
+            oneOf:
+              - type: "null"
+              - $ref: "#/components/schemas/SweepMetricSummary"
+    SweepMetricSummary:
+      type: object
+      additionalProperties: false
+      required: [n, mean, sd, p5, p50, p95, median_ci95]
+      properties:
+        n:
+          type: integer
+          minimum: 0
+        mean:
+          type: number
+        sd:
+          type: [number, "null"]
+        p5:
+          type: number
+        p50:
+          type: number
+        p95:
+          type: number
+        median_ci95:
+          $ref: "#/components/schemas/SweepInterval"
+    SweepComparison:
+      type: object
+      additionalProperties: false
+      required: [point, parameters, a, b, seeds, both_settled, only_a_settled, only_b_settled, fraction_a_faster, median_difference_s, median_difference_ci95, only_a_held, only_b_held]
+      properties:
+        point:
+          type: integer
+          minimum: 0
+        parameters:
+          type: object
+        a:
+          type: string
+        b:
+          type: string
+        seeds:
+          type: integer
+          minimum: 0
+        both_settled:
+          type: integer
+          minimum: 0
+        only_a_settled:
+          type: integer
+          minimum: 0
+        only_b_settled:
+          type: integer
+          minimum: 0
+        fraction_a_faster:
+          type: [number, "null"]
+        median_difference_s:
+          type: [number, "null"]
+        median_difference_ci95:
+          oneOf:
+            - type: "null"
+            - $ref: "#/components/schemas/SweepInterval"
+        only_a_held:
+          type: integer
+          minimum: 0
+        only_b_held:
+          type: integer
+          minimum: 0
+    # --- sweep schemas (end) ---
     SummaryResponse:
       type: object
       additionalProperties: false

@@ -4,7 +4,7 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use crate::session::SessionLimits;
+use crate::session::{SessionLimits, SweepLimits};
 
 /// Default listen address: loopback only, so a bare `cargo run` never exposes the service.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
@@ -120,6 +120,26 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_MAX_SAMPLES_KEPT", default_value_t = SessionLimits::default().max_samples_kept)]
     pub max_samples_kept: usize,
 
+    /// Runs one sweep may expand to; more is 422.
+    #[arg(long, env = "AUVSWARM_MAX_SWEEP_RUNS", default_value_t = SweepLimits::default().max_runs)]
+    pub max_sweep_runs: u64,
+
+    /// Sweeps queued or running at once; one more is 429.
+    #[arg(long, env = "AUVSWARM_MAX_SWEEPS", default_value_t = SweepLimits::default().max_active)]
+    pub max_sweeps: usize,
+
+    /// Finished sweeps kept in memory (the oldest is forgotten first).
+    #[arg(long, env = "AUVSWARM_MAX_SWEEPS_KEPT", default_value_t = SweepLimits::default().max_kept)]
+    pub max_sweeps_kept: usize,
+
+    /// Work one sweep may ask for: control samples × followers, summed over its runs; more is 422.
+    #[arg(long, env = "AUVSWARM_MAX_SWEEP_FOLLOWER_SAMPLES", default_value_t = SweepLimits::default().max_follower_samples)]
+    pub max_sweep_follower_samples: u64,
+
+    /// Threads running sweeps (below the sessions' priority); 0 = one per core.
+    #[arg(long, env = "AUVSWARM_SWEEP_WORKERS", default_value_t = SweepLimits::default().workers)]
+    pub sweep_workers: usize,
+
     /// Log format (the level comes from `RUST_LOG`, default `info`).
     #[arg(long, env = "AUVSWARM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -148,6 +168,11 @@ impl Default for Config {
             max_followers: SessionLimits::default().max_followers,
             max_duration_s: SessionLimits::default().max_duration_s,
             max_samples_kept: SessionLimits::default().max_samples_kept,
+            max_sweep_runs: SweepLimits::default().max_runs,
+            max_sweeps: SweepLimits::default().max_active,
+            max_sweeps_kept: SweepLimits::default().max_kept,
+            max_sweep_follower_samples: SweepLimits::default().max_follower_samples,
+            sweep_workers: SweepLimits::default().workers,
             log_format: LogFormat::Text,
         }
     }
@@ -182,6 +207,20 @@ impl Config {
             max_duration_s: self.max_duration_s,
             max_samples_kept: self.max_samples_kept,
             max_subscribers: self.max_subscribers,
+        }
+    }
+
+    /// The sweep limits these settings give (a run obeys the sessions' follower and
+    /// duration limits too).
+    pub fn sweep_limits(&self) -> SweepLimits {
+        SweepLimits {
+            max_runs: self.max_sweep_runs,
+            max_active: self.max_sweeps,
+            max_kept: self.max_sweeps_kept,
+            max_follower_samples: self.max_sweep_follower_samples,
+            max_followers: self.max_followers,
+            max_duration_s: self.max_duration_s,
+            workers: self.sweep_workers,
         }
     }
 
@@ -248,6 +287,7 @@ mod tests {
         assert_eq!(parsed.max_followers, default.max_followers);
         assert_eq!(parsed.max_duration_s, default.max_duration_s);
         assert_eq!(parsed.max_samples_kept, default.max_samples_kept);
+        assert_eq!(parsed.sweep_limits(), default.sweep_limits());
     }
 
     #[test]

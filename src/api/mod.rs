@@ -1,6 +1,6 @@
 //! HTTP and WebSocket surface: the route table and router, shared state, the error
 //! envelope, the JSON extractor, metrics and handlers. Never touches a simulation
-//! directly; sessions are reached through their handles.
+//! directly; sessions are reached through their handles, sweeps through their registry.
 
 pub mod algorithms;
 pub mod dashboard;
@@ -16,6 +16,7 @@ pub mod session_metrics;
 pub mod sessions;
 pub mod state;
 pub mod stream;
+pub mod sweeps;
 pub mod ws;
 
 pub use error::{ApiError, ErrorCode};

@@ -22,7 +22,9 @@ use tower_http::trace::TraceLayer;
 use super::error::ApiError;
 use super::extract::BodyLimitBytes;
 use super::state::AppState;
-use super::{algorithms, dashboard, foxglove, middleware, ops, recording, sessions, stream};
+use super::{
+    algorithms, dashboard, foxglove, middleware, ops, recording, sessions, stream, sweeps,
+};
 use crate::config::Config;
 
 /// Who may call a route.
@@ -227,6 +229,48 @@ fn table() -> Vec<Route> {
             TokenOrQuery,
             Default,
             stream::stream_session,
+        ),
+        route(
+            Method::POST,
+            "/v1/sweeps",
+            Token,
+            Default,
+            sweeps::create_sweep,
+        ),
+        route(
+            Method::GET,
+            "/v1/sweeps",
+            Token,
+            Default,
+            sweeps::list_sweeps,
+        ),
+        route(
+            Method::GET,
+            "/v1/sweeps/{id}",
+            Token,
+            Default,
+            sweeps::get_sweep,
+        ),
+        route(
+            Method::DELETE,
+            "/v1/sweeps/{id}",
+            Token,
+            Default,
+            sweeps::delete_sweep,
+        ),
+        route(
+            Method::GET,
+            "/v1/sweeps/{id}/runs",
+            Token,
+            Default,
+            sweeps::get_sweep_runs,
+        ),
+        route(
+            Method::GET,
+            "/v1/sweeps/{id}/report",
+            Token,
+            Default,
+            sweeps::get_sweep_report,
         ),
         // Static and public: the page carries no data, and it sends the token itself
         // (from its own `?token=`) on every API call it makes.

@@ -13,7 +13,9 @@ use prometheus_client::metrics::counter::ConstCounter;
 use prometheus_client::metrics::gauge::ConstGauge;
 use tokio::sync::Semaphore;
 
-use crate::session::{RunMode, SessionInfo, SessionManager, SessionState};
+use crate::session::{
+    RunMode, SessionInfo, SessionManager, SessionState, SweepManager, SweepState,
+};
 
 /// What the registry cannot tell at scrape time: the steps of sessions already deleted.
 #[derive(Debug, Default, Clone)]
@@ -36,6 +38,8 @@ pub struct AtScrape {
     pub solve_permits: (Arc<Semaphore>, usize),
     /// The session registry.
     pub sessions: SessionManager,
+    /// The sweep registry.
+    pub sweeps: SweepManager,
     /// The steps of deleted sessions.
     pub retired: SessionMetrics,
 }
@@ -83,6 +87,21 @@ impl Collector for AtScrape {
             )?;
             // Every state, zeros included, so a dashboard never sees a series vanish.
             for state in SessionState::ALL {
+                let n = counts.get(&state).copied().unwrap_or(0);
+                let labels = [("state", state.as_str())];
+                ConstGauge::new(n as i64).encode(family.encode_family(&labels)?)?;
+            }
+        }
+
+        {
+            let counts = self.sweeps.counts_by_state();
+            let mut family = encoder.encode_descriptor(
+                "auvswarm_sweeps",
+                "Sweeps in the registry, by state.",
+                None,
+                MetricType::Gauge,
+            )?;
+            for state in SweepState::ALL {
                 let n = counts.get(&state).copied().unwrap_or(0);
                 let labels = [("state", state.as_str())];
                 ConstGauge::new(n as i64).encode(family.encode_family(&labels)?)?;

@@ -1,6 +1,6 @@
 //! `AppState`: what every handler shares — configuration, readiness, the shutdown token,
 //! the task tracker for work that must be drained on shutdown, metrics, the permits
-//! that bound concurrent CPU-heavy solves, and the session registry.
+//! that bound concurrent CPU-heavy solves, and the session and sweep registries.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -12,7 +12,7 @@ use tokio_util::task::TaskTracker;
 use super::metrics::Metrics;
 use super::session_metrics::{AtScrape, SessionMetrics};
 use crate::config::Config;
-use crate::session::SessionManager;
+use crate::session::{SessionManager, SweepManager};
 
 /// Shared, cheaply cloned server state.
 #[derive(Clone)]
@@ -28,6 +28,7 @@ struct Inner {
     metrics: Metrics,
     solve_permits: Arc<Semaphore>,
     sessions: SessionManager,
+    sweeps: SweepManager,
     session_metrics: SessionMetrics,
 }
 
@@ -41,6 +42,7 @@ impl AppState {
         // them all, and shutdown waits (bounded) for the tracker.
         let sessions =
             SessionManager::new(config.session_limits(), tasks.clone(), shutdown.clone());
+        let sweeps = SweepManager::new(config.sweep_limits(), tasks.clone(), shutdown.clone());
         let ready = Arc::new(AtomicBool::new(true));
         let solve_permits = Arc::new(Semaphore::new(permits));
         let session_metrics = SessionMetrics::default();
@@ -48,6 +50,7 @@ impl AppState {
             ready: ready.clone(),
             solve_permits: (solve_permits.clone(), permits),
             sessions: sessions.clone(),
+            sweeps: sweeps.clone(),
             retired: session_metrics.clone(),
         });
         AppState {
@@ -59,6 +62,7 @@ impl AppState {
                 metrics,
                 solve_permits,
                 sessions,
+                sweeps,
                 session_metrics,
             }),
         }
@@ -92,6 +96,11 @@ impl AppState {
     /// The session registry.
     pub fn sessions(&self) -> &SessionManager {
         &self.inner.sessions
+    }
+
+    /// The sweep registry.
+    pub fn sweeps(&self) -> &SweepManager {
+        &self.inner.sweeps
     }
 
     /// The metrics registry.

@@ -143,7 +143,7 @@ pub(super) fn spawn(
 /// Sets the calling thread's nice value (Linux: nice is per thread, and `who = 0` names the
 /// caller). Raising it needs no privilege; failure only costs responsiveness, so it is logged.
 #[cfg(target_os = "linux")]
-fn lower_thread_priority(nice: i32) {
+pub(super) fn lower_thread_priority(nice: i32) {
     // SAFETY: setpriority reads only its integer arguments.
     let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
     if rc != 0 {
@@ -153,7 +153,7 @@ fn lower_thread_priority(nice: i32) {
 
 /// Elsewhere the session threads keep the default priority.
 #[cfg(not(target_os = "linux"))]
-fn lower_thread_priority(_nice: i32) {}
+pub(super) fn lower_thread_priority(_nice: i32) {}
 
 fn placeholder_info(id: Uuid, sim: &Simulation, mode: RunMode) -> SessionInfo {
     SessionInfo {

@@ -1,16 +1,21 @@
 //! Simulation sessions: each session is an actor that owns its `Simulation` on a thread of
 //! its own, so CPU work never stalls the runtime's I/O. Callers hold a cheap
 //! [`SessionHandle`]; the [`SessionManager`] is the registry and enforces the server's
-//! limits. Wall-clock pacing lives here only.
+//! limits. Wall-clock pacing lives here only. The server's sweeps live here too ([`SweepManager`]):
+//! the same kind of registry, with its own pool of threads below the sessions' priority.
 
 mod actor;
 mod handle;
 mod manager;
+mod sweeps;
 mod types;
 
 pub use actor::{FAST_NICE, REALTIME_NICE};
 pub use handle::{SessionHandle, SubscriberGuard};
 pub use manager::{SessionLimits, SessionManager};
+pub use sweeps::{
+    RunCounts, SWEEP_NICE, Sweep, SweepError, SweepInfo, SweepLimits, SweepManager, SweepState,
+};
 pub use types::{
     AssignmentOutcome, CONTROL_ACTIONS, ControlAction, CreateSession, DEFAULT_SPEED, EventLog,
     InjectOutcome, MAX_SPEED, MAX_STEPS_PER_CALL, MIN_SPEED, Replay, RunMode, SessionError,

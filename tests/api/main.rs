@@ -19,4 +19,5 @@ mod sessions;
 mod shutdown;
 mod stream;
 mod swarm;
+mod sweeps;
 mod truth;
