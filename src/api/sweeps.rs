@@ -194,8 +194,7 @@ pub async fn create_sweep(
         Ok(plan)
     })
     .await?;
-    let sweep = state.sweeps().create(plan)?;
-    let info = sweep.info();
+    let (_, info) = state.sweeps().create(plan)?;
     tracing::info!(sweep.id = %info.id, sweep.runs = info.runs.total, "sweep created");
     let location = HeaderValue::from_str(&sweep_location(info.id))
         .map_err(|e| ApiError::internal(format!("location header: {e}")))?;

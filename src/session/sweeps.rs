@@ -468,8 +468,9 @@ impl SweepManager {
     }
 
     /// Registers a checked plan and queues its runs (must be called inside a tokio runtime:
-    /// the pool's threads are tracked by the server's task tracker).
-    pub fn create(&self, plan: Plan) -> Result<Arc<Sweep>, SweepError> {
+    /// the pool's threads are tracked by the server's task tracker). The info is the sweep's
+    /// as accepted, before any thread can take a run.
+    pub fn create(&self, plan: Plan) -> Result<(Arc<Sweep>, SweepInfo), SweepError> {
         let limits = &self.inner.limits;
         let sweep = Arc::new(Sweep {
             id: Uuid::new_v4(),
@@ -511,6 +512,7 @@ impl SweepManager {
             }
             map.insert(sweep.id, sweep.clone());
         }
+        let info = sweep.info();
         self.start_pool();
         let pool = &self.inner.pool;
         pool.queue
@@ -518,7 +520,7 @@ impl SweepManager {
             .expect("sweep queue")
             .push_back(sweep.clone());
         pool.wake.notify_all();
-        Ok(sweep)
+        Ok((sweep, info))
     }
 
     /// The sweep with that id.

@@ -9,6 +9,9 @@
 //!   repository's file.
 //! * `ID=...` binds `$ID` to the session created by the last replayed example that created
 //!   one. `$TOKEN` and `$AUVSWARM_TOKEN` are any text: the test server has no token set.
+//! * `SWEEP=...` binds `$SWEEP` to the sweep created by the last example that created one,
+//!   and waits (bounded) until that sweep has finished, as a reader waits before reading
+//!   its results.
 //! * `$ websocat URL` and the frames below it: a frame whose `type` is a client frame's is
 //!   sent once every server frame shown above it has arrived; each server frame shown must
 //!   match one the server sent, in any order (frames the README leaves out are skipped).
@@ -91,6 +94,7 @@ async fn the_readme_examples_run_as_shown() {
         files: BTreeMap::new(),
         last_created: None,
         created: Vec::new(),
+        last_sweep: None,
         show: std::env::var_os("AUVSWARM_README_SHOW").is_some(),
     };
     let mut failures = Vec::new();
@@ -105,6 +109,7 @@ async fn the_readme_examples_run_as_shown() {
                 curls += 1;
                 ctx.curl(command, answer).await.map_err(|e| (*no, e))
             }
+            Item::BindSweep { no } => ctx.bind_sweep().await.map_err(|e| (*no, e)),
             Item::BindId { no } => match &ctx.last_created {
                 Some(id) => {
                     ctx.vars.insert("ID".to_owned(), id.clone());
@@ -179,6 +184,8 @@ enum Item {
     },
     /// `ID=...`.
     BindId { no: usize },
+    /// `SWEEP=...`.
+    BindSweep { no: usize },
     /// `websocat URL` and the frames shown under it.
     Stream {
         no: usize,
@@ -304,6 +311,8 @@ fn parse_items(readme: &str) -> Vec<Item> {
             let program = command.split_whitespace().next().unwrap_or("").to_owned();
             items.push(if program.starts_with("ID=") {
                 Item::BindId { no }
+            } else if program.starts_with("SWEEP=") {
+                Item::BindSweep { no }
             } else if program == "curl" {
                 Item::Curl {
                     no,
@@ -514,6 +523,7 @@ struct Replay<'a> {
     files: BTreeMap<String, Vec<u8>>,
     last_created: Option<String>,
     created: Vec<String>,
+    last_sweep: Option<String>,
     show: bool,
 }
 
@@ -593,6 +603,36 @@ fn readme_path(url: &str, schemes: &[&str]) -> Result<String, String> {
 }
 
 impl Replay<'_> {
+    /// `SWEEP=...`: `$SWEEP` is the last sweep created, once it has finished.
+    async fn bind_sweep(&mut self) -> Result<(), String> {
+        let id = self
+            .last_sweep
+            .clone()
+            .ok_or("SWEEP= before any example created a sweep")?;
+        let start = Instant::now();
+        loop {
+            let body: Value = self
+                .client
+                .get(self.app.url(&format!("/v1/sweeps/{id}")))
+                .send()
+                .await
+                .map_err(|e| format!("GET the sweep: {e}"))?
+                .json()
+                .await
+                .map_err(|e| format!("the sweep's body: {e}"))?;
+            let state = body.pointer("/sweep/state").and_then(Value::as_str);
+            if matches!(state, Some("done" | "cancelled" | "failed")) {
+                break;
+            }
+            if start.elapsed() > WAIT {
+                return Err(format!("the sweep is still {state:?} after {WAIT:?}"));
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+        self.vars.insert("SWEEP".to_owned(), id);
+        Ok(())
+    }
+
     fn lex(&self, command: &str) -> Result<Lexed, String> {
         lex(command, &|name| {
             self.vars
@@ -670,6 +710,14 @@ impl Replay<'_> {
         {
             self.last_created = Some(id.to_owned());
             self.created.push(id.to_owned());
+        }
+        if status == 201
+            && let Some(id) = body_json
+                .as_ref()
+                .and_then(|b| b.pointer("/sweep/id"))
+                .and_then(Value::as_str)
+        {
+            self.last_sweep = Some(id.to_owned());
         }
         for file in [&curl.output, &lexed.redirect].into_iter().flatten() {
             self.files.insert(file.clone(), body.clone());
