@@ -189,6 +189,7 @@ pub async fn create_sweep(
     state.sweeps().check_room()?;
     let sweeps = state.sweeps().clone();
     let plan = blocking(&state, move || {
+        sweeps.check_spec(&spec)?;
         let plan = Plan::new(spec).map_err(|m| ApiError::new(ErrorCode::InvalidInput, m))?;
         sweeps.check(&plan)?;
         Ok(plan)

@@ -14,10 +14,10 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use uuid::Uuid;
 
-use crate::sweep::Plan;
 use crate::sweep::record::RunRecord;
 use crate::sweep::report::{self, Report};
 use crate::sweep::runner;
+use crate::sweep::{Plan, SweepSpec, sample};
 
 /// Nice value of the sweep threads: below fast sessions ([`super::FAST_NICE`]), so a sweep
 /// takes only the CPU that sessions leave.
@@ -415,6 +415,25 @@ impl SweepManager {
             )));
         }
         Ok(())
+    }
+
+    /// Refuses a spec whose runs are over `max_runs`, counted without expanding it: before
+    /// [`Plan::new`] takes memory in proportion to the points.
+    pub fn check_spec(&self, spec: &SweepSpec) -> Result<(), SweepError> {
+        let max = self.inner.limits.max_runs;
+        let runs = sample::point_count(spec).and_then(|p| {
+            p.checked_mul(spec.seeds.len())?
+                .checked_mul(spec.controllers.len().max(1) as u64)
+        });
+        match runs {
+            Some(n) if n > max => Err(SweepError::Invalid(format!(
+                "the sweep has {n} runs; this server runs at most {max} per sweep"
+            ))),
+            None if sample::point_count(spec).is_some() => Err(SweepError::Invalid(format!(
+                "the sweep has more runs than this server's limit of {max} per sweep"
+            ))),
+            _ => Ok(()),
+        }
     }
 
     /// Checks a plan against the server's limits, building and validating every run's

@@ -167,6 +167,24 @@ fn below(rng: &mut SimRng, n: u64) -> u64 {
 const LHS_STREAMS: u64 = 0;
 const RANDOM_STREAMS: u64 = 1 << 32;
 
+/// How many points [`points`] makes of a spec, counted without making them (the server
+/// refuses a sweep over its limit before it takes the memory); `None` when the spec is
+/// invalid in a way `points` reports, or the count passes `u64`.
+pub fn point_count(spec: &SweepSpec) -> Option<u64> {
+    if spec.combine.samples_points() {
+        return spec.samples;
+    }
+    let mut lengths = spec.parameters.iter().map(|p| match (&p.values, &p.range) {
+        (Some(v), None) => Some(v.len() as u64),
+        (None, Some(r)) => Some(r.count),
+        _ => None,
+    });
+    match spec.combine {
+        Combine::Zip => lengths.try_fold(1, |n: u64, l| Some(n.max(l?))),
+        _ => lengths.try_fold(1, |n: u64, l| n.checked_mul(l?)),
+    }
+}
+
 /// Every point's parameter values, in point order. Errors name the spec field.
 pub fn points(spec: &SweepSpec) -> Result<Vec<Vec<Sampled>>, String> {
     let sources: Vec<Source> = spec

@@ -312,7 +312,10 @@ async fn the_server_limits_runs_work_and_sweeps_at_once() {
         "invalid_input",
     )
     .await;
-    assert!(m.contains("8 runs") && m.contains("at most 6"), "{m}");
+    assert_eq!(
+        m,
+        "the sweep has 8 runs; this server runs at most 6 per sweep"
+    );
     // 5 followers × 360 000 samples is over 2 000 000 follower-samples at the second run.
     let long = json!({"base": {"preset": "paper"}, "seeds": [1, 2],
         "parameters": [{"pointer": "/duration_s", "values": [3600]}]});
@@ -334,6 +337,32 @@ async fn the_server_limits_runs_work_and_sweeps_at_once() {
     assert!(
         m.contains("run 1: /duration_s") && m.contains("3600"),
         "{m}"
+    );
+
+    // Counted before anything is expanded: ten million points are never made.
+    let huge = json!({"base": {"preset": "paper"}, "seeds": [1],
+        "parameters": [{"pointer": "/current/mu", "range": {"from": 1, "to": 2, "count": 10000000}}]});
+    let m = assert_error(
+        app.post_json("/v1/sweeps", &huge).await,
+        422,
+        "invalid_input",
+    )
+    .await;
+    assert_eq!(
+        m,
+        "the sweep has 10000000 runs; this server runs at most 6 per sweep"
+    );
+    let drawn = json!({"base": {"preset": "paper"}, "seeds": [1, 2], "combine": "random", "samples": 4,
+        "parameters": [{"pointer": "/current/mu", "uniform": {"from": 1, "to": 2}}]});
+    let m = assert_error(
+        app.post_json("/v1/sweeps", &drawn).await,
+        422,
+        "invalid_input",
+    )
+    .await;
+    assert_eq!(
+        m,
+        "the sweep has 8 runs; this server runs at most 6 per sweep"
     );
 
     let mut one = long_spec();

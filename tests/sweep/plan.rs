@@ -399,3 +399,36 @@ fn the_shipped_specs_expand_and_validate() {
     let small = auvswarm::cli::sweep::load_plan(&dir.join("small.json")).unwrap();
     assert_eq!(small.runs(), 12);
 }
+
+#[test]
+fn point_count_is_the_number_of_points_without_making_them() {
+    let specs = [
+        json!({"base": {"preset": "paper"}, "seeds": [1]}),
+        json!({"base": {"preset": "paper"}, "seeds": [1], "parameters": [
+            {"pointer": "/current/mu", "values": [1.0, 2.0]},
+            {"pointer": "/n_sub", "range": {"from": 4, "to": 10, "count": 3}}]}),
+        json!({"base": {"preset": "paper"}, "seeds": [1], "combine": "zip", "parameters": [
+            {"pointer": "/current/mu", "values": [1.0, 2.0, 3.0]},
+            {"pointer": "/n_sub", "range": {"from": 4, "to": 10, "count": 3}}]}),
+        json!({"base": {"preset": "paper"}, "seeds": [1], "combine": "lhs", "samples": 7,
+            "parameters": [{"pointer": "/current/mu", "uniform": {"from": 1, "to": 2}}]}),
+    ];
+    for spec in specs {
+        let parsed = SweepSpec::from_json(&spec.to_string()).unwrap();
+        let p = Plan::new(parsed.clone()).unwrap();
+        assert_eq!(
+            auvswarm::sweep::sample::point_count(&parsed),
+            Some(p.points()),
+            "{spec}"
+        );
+    }
+    // Counted, never made: far past what a plan may hold.
+    let huge = json!({"base": {"preset": "paper"}, "seeds": [1], "parameters": [
+        {"pointer": "/current/mu", "range": {"from": 1, "to": 2, "count": 100000}},
+        {"pointer": "/n_sub", "range": {"from": 4, "to": 10, "count": 100000}}]});
+    let parsed = SweepSpec::from_json(&huge.to_string()).unwrap();
+    assert_eq!(
+        auvswarm::sweep::sample::point_count(&parsed),
+        Some(10_000_000_000)
+    );
+}
