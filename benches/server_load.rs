@@ -5,9 +5,12 @@
 //! * `stream`: one real-time paper session streaming at 20 Hz to 200 WebSocket subscribers,
 //!   none of which should lose a frame;
 //! * `latency`: p50/p99 of `GET /v1/sessions/{id}/state` at an open-loop 500 requests/s
-//!   while 8 fast sessions run.
+//!   while 8 fast sessions run;
+//! * `sweep`: 20 real-time paper sessions (`LOAD_SWEEP_SESSIONS`) while the sweep of
+//!   `api/sweeps/paper-seeds.json` keeps every sweep thread busy; each session should keep
+//!   its real-time factor at or above 0.99.
 //!
-//! `cargo bench --bench server_load` runs all three; `cargo bench --bench server_load --
+//! `cargo bench --bench server_load` runs all four; `cargo bench --bench server_load --
 //! latency` one. `LOAD_SECS` (default 30) sets each phase's length and `LOAD_SESSIONS` the
 //! session count of the first. Figures are printed, not asserted: this is a measuring
 //! program, and the goals in the README are checked against what it prints.
@@ -127,13 +130,74 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 async fn sessions_phase(n: usize, secs: u64) {
     let server = Server::start(config(n + 8));
     let client = reqwest::Client::new();
+    let figures = real_time_sessions(&client, &server, n, secs).await;
+    println!("sessions: {figures}");
+}
+
+/// N real-time paper sessions while a sweep keeps every core busy on the server's sweep
+/// threads: the sessions' figures as in `sessions`, and the sweep's progress meanwhile.
+async fn sweep_phase(n: usize, secs: u64) {
+    let server = Server::start(config(n + 8));
+    let client = reqwest::Client::new();
+    let spec: Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/api/sweeps/paper-seeds.json"
+        ))
+        .expect("api/sweeps/paper-seeds.json"),
+    )
+    .expect("a JSON spec");
+    let r = client
+        .post(server.url("/v1/sweeps"))
+        .json(&spec)
+        .send()
+        .await
+        .expect("POST /v1/sweeps");
+    assert_eq!(r.status(), 201, "create sweep: {}", r.text().await.unwrap());
+    let location = r.headers()["location"].to_str().unwrap().to_owned();
+    let sweep = |client: reqwest::Client, url: String| async move {
+        let v: Value = client
+            .get(url)
+            .send()
+            .await
+            .expect("GET sweep")
+            .json()
+            .await
+            .unwrap();
+        v["sweep"].clone()
+    };
+    // Every sweep thread busy before the sessions start.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let before = sweep(client.clone(), server.url(&location)).await;
+    let at = Instant::now();
+    let figures = real_time_sessions(&client, &server, n, secs).await;
+    let after = sweep(client.clone(), server.url(&location)).await;
+    let runs = after["runs"]["done"].as_u64().unwrap() - before["runs"]["done"].as_u64().unwrap();
+    println!(
+        "sweep: {figures}; meanwhile the sweep ({}, {} runs) finished {runs} runs in {:.1} s, state {}",
+        spec["name"].as_str().unwrap_or("paper-seeds"),
+        after["runs"]["total"],
+        at.elapsed().as_secs_f64(),
+        after["state"]
+    );
+    let _ = client.delete(server.url(&location)).send().await;
+}
+
+/// Starts N real-time paper sessions on `server` and measures them for `secs`.
+async fn real_time_sessions(
+    client: &reqwest::Client,
+    server: &Server,
+    n: usize,
+    secs: u64,
+) -> String {
+    let (client, server) = (client, server);
     let mut ids = Vec::new();
     let started = Instant::now();
     for _ in 0..n {
         ids.push(
             create(
-                &client,
-                &server,
+                client,
+                server,
                 json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}}),
             )
             .await,
@@ -149,7 +213,7 @@ async fn sessions_phase(n: usize, secs: u64) {
         let mut v = Vec::new();
         for id in &ids {
             v.push((
-                info(&client, &server, id).await["t"].as_f64().unwrap(),
+                info(client, server, id).await["t"].as_f64().unwrap(),
                 Instant::now(),
             ));
         }
@@ -159,7 +223,7 @@ async fn sessions_phase(n: usize, secs: u64) {
     while Instant::now() < deadline {
         tokio::time::sleep(Duration::from_secs(1)).await;
         for id in &ids {
-            if let Some(rtf) = info(&client, &server, id).await["realtime_factor"].as_f64() {
+            if let Some(rtf) = info(client, server, id).await["realtime_factor"].as_f64() {
                 samples += 1;
                 min_rtf = min_rtf.min(rtf);
                 if rtf < 0.99 {
@@ -170,18 +234,18 @@ async fn sessions_phase(n: usize, secs: u64) {
     }
     let mut ratios = Vec::new();
     for (id, (t_start, at)) in ids.iter().zip(&t0) {
-        let t = info(&client, &server, id).await["t"].as_f64().unwrap();
+        let t = info(client, server, id).await["t"].as_f64().unwrap();
         ratios.push((t - t_start) / at.elapsed().as_secs_f64());
     }
     ratios.sort_by(f64::total_cmp);
-    println!(
-        "sessions: {n} real-time paper sessions (created in {created_in:.2} s), {secs} s: \
+    format!(
+        "{n} real-time paper sessions (created in {created_in:.2} s), {secs} s: \
          simulated/wall time min {:.3} median {:.3} max {:.3}; per-second real-time factor \
          min {min_rtf:.3}, {below} of {samples} readings below 0.99",
         ratios[0],
         percentile(&ratios, 50.0),
         ratios[ratios.len() - 1],
-    );
+    )
 }
 
 /// One real-time session, 200 subscribers at 20 Hz: frames per client and lag counters.
@@ -359,6 +423,9 @@ fn main() {
         }
         if wants("latency") {
             latency_phase(secs.min(20)).await;
+        }
+        if wants("sweep") {
+            sweep_phase(env_u64("LOAD_SWEEP_SESSIONS", 20) as usize, secs.min(20)).await;
         }
     });
 }

@@ -26,13 +26,22 @@ fn small_spec() -> Value {
     })
 }
 
-/// One paper run of an hour: long enough that it is still running when cancelled.
+/// One paper run of ten simulated hours (minutes of wall time): still running when cancelled.
 fn long_spec() -> Value {
     json!({
         "base": {"preset": "paper"},
         "seeds": [1],
-        "parameters": [{"pointer": "/duration_s", "values": [3600]}]
+        "parameters": [{"pointer": "/duration_s", "values": [36000]}]
     })
+}
+
+/// One sweep thread, and runs as long as [`long_spec`]'s allowed.
+fn one_thread() -> Config {
+    Config {
+        sweep_workers: 1,
+        max_duration_s: 36000.0,
+        ..Config::default()
+    }
 }
 
 async fn create(app: &TestApp, spec: &Value) -> (String, Value) {
@@ -384,11 +393,7 @@ async fn the_server_limits_runs_work_and_sweeps_at_once() {
 
 #[tokio::test]
 async fn delete_cancels_a_running_sweep_at_its_next_sample() {
-    let app = spawn_with(Config {
-        sweep_workers: 1,
-        ..Config::default()
-    })
-    .await;
+    let app = spawn_with(one_thread()).await;
     let (long, _) = create(&app, &long_spec()).await;
     wait_for(&app, &long, WAIT, |s| s["state"] == "running").await;
     let r = app.client.delete(app.url(&long)).send().await.unwrap();
@@ -397,7 +402,7 @@ async fn delete_cancels_a_running_sweep_at_its_next_sample() {
     assert_eq!(cancelled["state"], "cancelled");
     assert_eq!(cancelled["runs"]["done"], 0);
     // The pool's one thread is free again at once: a short sweep behind it finishes well
-    // within the hour the cancelled run would have taken.
+    // within the minutes the cancelled run would have taken.
     let mut short = small_spec();
     short["seeds"] = json!([1]);
     short["controllers"] = json!(["ppfntsmc"]);
@@ -466,4 +471,20 @@ fn the_shipped_specs_validate_against_the_sweep_spec_schema() {
     assert!(!v.is_valid(&json!({"base": {"preset": "paper"}, "seeds": [1], "colour": 1})));
     assert!(!v.is_valid(&json!({"base": {"preset": "paper"}, "seeds": {"from": 1}})));
     assert!(!v.is_valid(&json!({"base": {"preset": "paper"}, "seeds": [1], "combine": "cube"})));
+}
+
+#[tokio::test]
+async fn shutdown_stops_a_running_sweep_at_its_next_sample() {
+    // The shutdown waits for the sweep threads up to ten minutes: returning within the
+    // test's bound means the long run stopped, not that the wait ran out.
+    let app = spawn_with(Config {
+        shutdown_timeout_secs: 600.0,
+        ..one_thread()
+    })
+    .await;
+    let (location, _) = create(&app, &long_spec()).await;
+    wait_for(&app, &location, WAIT, |s| s["state"] == "running").await;
+    let start = Instant::now();
+    app.shutdown().await.expect("clean shutdown");
+    assert!(start.elapsed() < WAIT, "{:?}", start.elapsed());
 }
