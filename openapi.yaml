@@ -2539,7 +2539,7 @@ components:
         state:
           type: string
           enum: [queued, running, done, cancelled, failed]
-          description: "`queued` (no run started), `running`, `done` (every run finished; failed runs are rows with outcome `failed`), `cancelled` (by DELETE or shutdown), `failed` (stopped by a fault outside the runs)."
+          description: "`queued` (no run started), `running`, `done` (every run finished; failed runs are rows with outcome `failed`), `cancelled` (by DELETE), `failed` (stopped by a fault outside the runs)."
         spec_sha256:
           type: string
           pattern: "^[0-9a-f]{64}$"

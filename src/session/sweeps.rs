@@ -71,7 +71,7 @@ pub enum SweepState {
     Running,
     /// Every run finished (a failed run is a finished run with outcome `failed`).
     Done,
-    /// Stopped by `DELETE` (or the server's shutdown) before every run finished.
+    /// Stopped by `DELETE` before every run finished.
     Cancelled,
     /// Stopped by a fault outside the runs (logged); the runs finished so far stay.
     Failed,
@@ -516,16 +516,15 @@ impl SweepManager {
                     limits.max_active
                 )));
             }
-            // Forget the oldest finished sweeps beyond the number kept.
+            // Forget the oldest finished sweeps beyond the number kept (counted when a sweep
+            // is created: `max_kept` finished ones stay past each creation).
             let mut finished: Vec<(u64, Uuid)> = map
                 .values()
                 .filter(|s| !s.state().is_active())
                 .map(|s| (s.ordinal, s.id))
                 .collect();
             finished.sort_unstable();
-            let excess = finished
-                .len()
-                .saturating_sub(limits.max_kept.saturating_sub(1));
+            let excess = finished.len().saturating_sub(limits.max_kept);
             for (_, id) in finished.into_iter().take(excess) {
                 map.remove(&id);
             }

@@ -488,3 +488,25 @@ async fn shutdown_stops_a_running_sweep_at_its_next_sample() {
     app.shutdown().await.expect("clean shutdown");
     assert!(start.elapsed() < WAIT, "{:?}", start.elapsed());
 }
+
+#[tokio::test]
+async fn the_oldest_finished_sweeps_beyond_the_number_kept_are_forgotten() {
+    let app = spawn_with(Config {
+        max_sweeps_kept: 1,
+        ..Config::default()
+    })
+    .await;
+    let mut short = small_spec();
+    short["seeds"] = json!([1]);
+    short["controllers"] = json!(["ppfntsmc"]);
+    let (first, _) = create(&app, &short).await;
+    wait_for(&app, &first, WAIT, |s| s["state"] == "done").await;
+    let (second, _) = create(&app, &short).await;
+    wait_for(&app, &second, WAIT, |s| s["state"] == "done").await;
+    // Two finished, one kept: the third's creation forgets the first.
+    assert_eq!(app.get(&first).await.status().as_u16(), 200);
+    let (third, _) = create(&app, &short).await;
+    assert_error(app.get(&first).await, 404, "not_found").await;
+    assert_eq!(app.get(&second).await.status().as_u16(), 200);
+    assert_eq!(app.get(&third).await.status().as_u16(), 200);
+}
