@@ -51,8 +51,15 @@ pub fn plan_listing(plan: &Plan) -> anyhow::Result<String> {
 pub fn plan_command(path: &Path) -> i32 {
     match load_plan(path).and_then(|p| plan_listing(&p)) {
         Ok(listing) => {
-            print!("{listing}");
-            0
+            // A reader that stops early (`| head`) is not an error of the plan.
+            use std::io::Write as _;
+            match std::io::stdout().lock().write_all(listing.as_bytes()) {
+                Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+                    eprintln!("sweep plan: writing the plan: {e}");
+                    1
+                }
+                _ => 0,
+            }
         }
         Err(e) => {
             eprintln!("sweep plan: {e:#}");

@@ -439,3 +439,28 @@ fn point_count_is_the_number_of_points_without_making_them() {
         Some(10_000_000_000)
     );
 }
+
+/// `sweep plan SPEC | head`: a reader that stops early ends the listing quietly (exit 0), not
+/// with a panic about a broken pipe.
+#[test]
+fn plan_into_a_closed_pipe_is_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("many.json");
+    std::fs::write(
+        &spec,
+        r#"{"base": {"preset": "paper"}, "seeds": {"from": 1, "count": 20000}}"#,
+    )
+    .unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_auvswarm"))
+        .args(["sweep", "plan"])
+        .arg(&spec)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
