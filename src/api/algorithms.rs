@@ -96,19 +96,5 @@ where
     if work <= INLINE_WORK {
         return f().map_err(ApiError::from);
     }
-    let permit = tokio::select! {
-        permit = state.solve_permits().clone().acquire_owned() => permit.map_err(ApiError::internal)?,
-        () = state.shutdown_token().cancelled() => {
-            return Err(ApiError::new(ErrorCode::ShuttingDown, "the server is shutting down"));
-        }
-    };
-    tokio::task::spawn_blocking(move || {
-        // Held for the solve itself: a request that timed out still occupies its permit
-        // until the solve ends, so the bound on concurrent CPU work holds.
-        let _permit = permit;
-        f()
-    })
-    .await
-    .map_err(ApiError::internal)?
-    .map_err(ApiError::from)
+    super::state::on_solve_pool(state, move || f().map_err(ApiError::from)).await
 }

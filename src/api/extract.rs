@@ -4,12 +4,13 @@
 //! [`ApiError`] whose message says where (`cost[2][1]: invalid type ...`).
 
 use axum::body::Bytes;
-use axum::extract::{FromRequest, FromRequestParts, Request};
+use axum::extract::{FromRequest, FromRequestParts, Path, Request};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
+use uuid::Uuid;
 
 use super::error::{ApiError, ErrorCode};
 use crate::core::de::{reword, split_path};
@@ -170,6 +171,26 @@ pub fn too_large(limit: Option<usize>) -> String {
         Some(n) => format!("request body is larger than the limit of {n} bytes"),
         None => "request body is larger than the limit".to_owned(),
     }
+}
+
+/// The route's `{id}` segment as a UUID: one that is not names no `kind` (`not_found`, with
+/// the segment echoed to 64 characters: it is client text of any length).
+pub async fn path_uuid<S: Send + Sync>(
+    parts: &mut Parts,
+    state: &S,
+    kind: &str,
+    not_found: ErrorCode,
+) -> Result<Uuid, ApiError> {
+    let Path(raw) = Path::<String>::from_request_parts(parts, state)
+        .await
+        .map_err(|e| ApiError::new(ErrorCode::BadRequest, e.body_text()))?;
+    Uuid::parse_str(&raw).map_err(|_| {
+        let shown: String = raw.chars().take(64).collect();
+        ApiError::new(
+            not_found,
+            format!("no {kind} {shown:?}: {kind} ids are UUIDs"),
+        )
+    })
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@ use tokio::sync::Semaphore;
 use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
+use super::error::{ApiError, ErrorCode};
 use super::metrics::Metrics;
 use super::session_metrics::{AtScrape, SessionMetrics};
 use crate::config::Config;
@@ -117,4 +118,28 @@ impl AppState {
     pub fn session_metrics(&self) -> &SessionMetrics {
         &self.inner.session_metrics
     }
+}
+
+/// Runs `f` on the blocking pool once a solve permit is free (the bound on concurrent CPU work
+/// of requests: algorithm solves, sweep expansion and reports); `shutting_down` once the
+/// server drains.
+pub async fn on_solve_pool<T, F>(state: &AppState, f: F) -> Result<T, ApiError>
+where
+    T: Send + 'static,
+    F: FnOnce() -> Result<T, ApiError> + Send + 'static,
+{
+    let permit = tokio::select! {
+        permit = state.solve_permits().clone().acquire_owned() => permit.map_err(ApiError::internal)?,
+        () = state.shutdown_token().cancelled() => {
+            return Err(ApiError::new(ErrorCode::ShuttingDown, "the server is shutting down"));
+        }
+    };
+    tokio::task::spawn_blocking(move || {
+        // Held for the work itself: a request that timed out still occupies its permit until
+        // the work ends, so the bound on concurrent CPU work holds.
+        let _permit = permit;
+        f()
+    })
+    .await
+    .map_err(ApiError::internal)?
 }

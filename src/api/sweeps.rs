@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use axum::extract::{FromRequestParts, Path, State};
+use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -139,43 +139,13 @@ impl FromRequestParts<AppState> for PathSweep {
         parts: &mut Parts,
         state: &AppState,
     ) -> Result<Self, Self::Rejection> {
-        let Path(raw) = Path::<String>::from_request_parts(parts, state)
-            .await
-            .map_err(|e| ApiError::new(ErrorCode::BadRequest, e.body_text()))?;
-        let id = Uuid::parse_str(&raw).map_err(|_| {
-            let shown: String = raw.chars().take(64).collect();
-            ApiError::new(
-                ErrorCode::NotFound,
-                format!("no sweep {shown:?}: sweep ids are UUIDs"),
-            )
-        })?;
+        let id = crate::api::extract::path_uuid(parts, state, "sweep", ErrorCode::NotFound).await?;
         state
             .sweeps()
             .get(id)
             .map(PathSweep)
             .ok_or_else(|| ApiError::new(ErrorCode::NotFound, format!("no sweep {id}")))
     }
-}
-
-/// Runs `f` on the blocking pool once a solve permit is free: expanding, validating and
-/// reporting a sweep is CPU work in proportion to its runs.
-async fn blocking<T, F>(state: &AppState, f: F) -> Result<T, ApiError>
-where
-    T: Send + 'static,
-    F: FnOnce() -> Result<T, ApiError> + Send + 'static,
-{
-    let permit = tokio::select! {
-        permit = state.solve_permits().clone().acquire_owned() => permit.map_err(ApiError::internal)?,
-        () = state.shutdown_token().cancelled() => {
-            return Err(ApiError::new(ErrorCode::ShuttingDown, "the server is shutting down"));
-        }
-    };
-    tokio::task::spawn_blocking(move || {
-        let _permit = permit;
-        f()
-    })
-    .await
-    .map_err(ApiError::internal)?
 }
 
 /// `POST /v1/sweeps`: every run expanded and validated, then queued; 201, `Location` and
@@ -188,7 +158,7 @@ pub async fn create_sweep(
     // Cheap refusal first: no expansion for a sweep that could not be queued anyway.
     state.sweeps().check_room()?;
     let sweeps = state.sweeps().clone();
-    let plan = blocking(&state, move || {
+    let plan = super::state::on_solve_pool(&state, move || {
         sweeps.check_spec(&spec)?;
         let plan = Plan::new(spec).map_err(|m| ApiError::new(ErrorCode::InvalidInput, m))?;
         sweeps.check(&plan)?;
@@ -295,7 +265,7 @@ pub async fn get_sweep_report(
     ApiQuery(q): ApiQuery<ReportQuery>,
 ) -> Result<Response, ApiError> {
     let format = q.format.unwrap_or_default();
-    let report = blocking(&state, move || Ok(sweep.report())).await?;
+    let report = super::state::on_solve_pool(&state, move || Ok(sweep.report())).await?;
     Ok(match format {
         // The bytes of the CLI's report.json.
         ReportFormat::Json => (

@@ -105,19 +105,7 @@ impl FixedPow {
         let k = bits.wrapping_add(EXP_OFFSET).wrapping_sub(SQRT_HALF_BITS) >> 52;
         let x = f64::from_bits(bits.wrapping_sub(k << 52).wrapping_add(EXP_OFFSET));
         let ef = f64::from_bits(0x4330_0000_0000_0000 | (k & 0xFFF)) - (TWO_52 + 1024.0);
-        // x − 1 is exact (Sterbenz); ln x = 2 atanh s, the series in w = s².
-        let s = (x - 1.0) / (x + 1.0);
-        let w = s * s;
-        let w2 = w * w;
-        let w4 = w2 * w2;
-        let p01 = 1.0 / 3.0 + w * (1.0 / 5.0);
-        let p23 = 1.0 / 7.0 + w * (1.0 / 9.0);
-        let p45 = 1.0 / 11.0 + w * (1.0 / 13.0);
-        let p67 = 1.0 / 15.0 + w * (1.0 / 17.0);
-        let p89 = 1.0 / 19.0 + w * (1.0 / 21.0);
-        let p = (p01 + w2 * p23) + w4 * ((p45 + w2 * p67) + w4 * p89);
-        let two_s = s + s;
-        let ln_x = two_s + two_s * w * p;
+        let ln_x = ln_reduced(x);
         let t = self.a_hi * ef;
         let rest = self.a_lo * ef + self.a * (ln_x * std::f64::consts::LOG2_E);
         let y = t + rest;
@@ -125,17 +113,7 @@ impl FixedPow {
         let n = shifted - ROUND_SHIFT;
         // t − n is exact: both are multiples of ulp(a_hi) well inside 53 bits.
         let z = ((t - n) + rest) * std::f64::consts::LN_2;
-        let z2 = z * z;
-        let z4 = z2 * z2;
-        let z8 = z4 * z4;
-        let q01 = 1.0 + z;
-        let q23 = 1.0 / 2.0 + z * (1.0 / 6.0);
-        let q45 = 1.0 / 24.0 + z * (1.0 / 120.0);
-        let q67 = 1.0 / 720.0 + z * (1.0 / 5040.0);
-        let q89 = 1.0 / 40320.0 + z * (1.0 / 362_880.0);
-        let q1011 = 1.0 / 3_628_800.0 + z * (1.0 / 39_916_800.0);
-        let q1213 = 1.0 / 479_001_600.0 + z * (1.0 / 6_227_020_800.0);
-        let q = ((q01 + z2 * q23) + z4 * (q45 + z2 * q67)) + z8 * ((q89 + z2 * q1011) + z4 * q1213);
+        let q = exp_reduced(z);
         // 2^n from the integer in the low bits of `shifted`.
         let ni = shifted.to_bits().wrapping_sub(ROUND_SHIFT.to_bits());
         let scale = f64::from_bits(ni.wrapping_add(1023) << 52);
@@ -160,35 +138,53 @@ impl FixedPow {
         let k = bits.wrapping_add(EXP_OFFSET).wrapping_sub(SQRT_HALF_BITS) >> 52;
         let x = f64::from_bits(bits.wrapping_sub(k << 52).wrapping_add(EXP_OFFSET));
         let ef = (k as f64 - 1024.0) + e_adj;
-        let ln_x = {
-            let s = (x - 1.0) / (x + 1.0);
-            let w = s * s;
-            let w2 = w * w;
-            let w4 = w2 * w2;
-            let p01 = 1.0 / 3.0 + w * (1.0 / 5.0);
-            let p23 = 1.0 / 7.0 + w * (1.0 / 9.0);
-            let p45 = 1.0 / 11.0 + w * (1.0 / 13.0);
-            let p67 = 1.0 / 15.0 + w * (1.0 / 17.0);
-            let p89 = 1.0 / 19.0 + w * (1.0 / 21.0);
-            let p = (p01 + w2 * p23) + w4 * ((p45 + w2 * p67) + w4 * p89);
-            let two_s = s + s;
-            two_s + two_s * w * p
-        };
+        let ln_x = ln_reduced(x);
         let t = self.a_hi * ef;
         let rest = self.a_lo * ef + self.a * (ln_x * std::f64::consts::LOG2_E);
         let y = (t + rest).clamp(-4000.0, 4000.0);
         let n = (y + ROUND_SHIFT) - ROUND_SHIFT;
         let z = ((t - n) + rest) * std::f64::consts::LN_2;
-        let mut q = 1.0;
-        for k in (1..=13).rev() {
-            q = 1.0 + z * q / k as f64;
-        }
+        let q = exp_reduced(z);
         let n = n as i64;
         let h = n / 2;
         let p1 = f64::from_bits(((h + 1023).clamp(1, 2046) as u64) << 52);
         let p2 = f64::from_bits(((n - h + 1023).clamp(1, 2046) as u64) << 52);
         q * p1 * p2
     }
+}
+
+/// `ln x` for x in [√½, √2): `2 atanh s`, `s = (x − 1)/(x + 1)` (x − 1 exact by Sterbenz), the
+/// odd series to `s^21` in `w = s²` by Estrin's scheme.
+#[inline(always)]
+fn ln_reduced(x: f64) -> f64 {
+    let s = (x - 1.0) / (x + 1.0);
+    let w = s * s;
+    let w2 = w * w;
+    let w4 = w2 * w2;
+    let p01 = 1.0 / 3.0 + w * (1.0 / 5.0);
+    let p23 = 1.0 / 7.0 + w * (1.0 / 9.0);
+    let p45 = 1.0 / 11.0 + w * (1.0 / 13.0);
+    let p67 = 1.0 / 15.0 + w * (1.0 / 17.0);
+    let p89 = 1.0 / 19.0 + w * (1.0 / 21.0);
+    let p = (p01 + w2 * p23) + w4 * ((p45 + w2 * p67) + w4 * p89);
+    let two_s = s + s;
+    two_s + two_s * w * p
+}
+
+/// `e^z` for |z| ≤ 0.35: the Taylor polynomial to degree 13 by Estrin's scheme.
+#[inline(always)]
+fn exp_reduced(z: f64) -> f64 {
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let z8 = z4 * z4;
+    let q01 = 1.0 + z;
+    let q23 = 1.0 / 2.0 + z * (1.0 / 6.0);
+    let q45 = 1.0 / 24.0 + z * (1.0 / 120.0);
+    let q67 = 1.0 / 720.0 + z * (1.0 / 5040.0);
+    let q89 = 1.0 / 40320.0 + z * (1.0 / 362_880.0);
+    let q1011 = 1.0 / 3_628_800.0 + z * (1.0 / 39_916_800.0);
+    let q1213 = 1.0 / 479_001_600.0 + z * (1.0 / 6_227_020_800.0);
+    ((q01 + z2 * q23) + z4 * (q45 + z2 * q67)) + z8 * ((q89 + z2 * q1011) + z4 * q1213)
 }
 
 #[cfg(test)]

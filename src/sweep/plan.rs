@@ -87,21 +87,8 @@ fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value,
             Value::Object(map) => map
                 .get_mut(t)
                 .ok_or_else(|| format!("{shown} has no field {t:?}"))?,
-            Value::Array(items) => {
-                let n = items.len();
-                index(t).and_then(|k| items.get_mut(k)).ok_or_else(|| {
-                    format!(
-                        "{shown} has {n} elements (0 to {}), no {t:?}",
-                        n.saturating_sub(1)
-                    )
-                })?
-            }
-            other => {
-                return Err(format!(
-                    "{shown} is {}, not an object or a list",
-                    kind(other)
-                ));
-            }
+            Value::Array(items) => element(items, t, &shown)?,
+            other => return Err(not_a_container(&shown, other)),
         };
         walked.push('/');
         walked.push_str(t);
@@ -113,21 +100,8 @@ fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value,
     };
     let slot = match here {
         Value::Object(map) => map.entry(last.clone()).or_insert(Value::Null),
-        Value::Array(items) => {
-            let n = items.len();
-            index(last).and_then(|k| items.get_mut(k)).ok_or_else(|| {
-                format!(
-                    "{shown} has {n} elements (0 to {}), no {last:?}",
-                    n.saturating_sub(1)
-                )
-            })?
-        }
-        other => {
-            return Err(format!(
-                "{shown} is {}, not an object or a list",
-                kind(other)
-            ));
-        }
+        Value::Array(items) => element(items, last, &shown)?,
+        other => return Err(not_a_container(&shown, other)),
     };
     let written = match value {
         Sampled::Json(v) => v.clone(),
@@ -138,6 +112,22 @@ fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value,
     };
     *slot = written.clone();
     Ok(written)
+}
+
+/// The element of a list that a pointer token names, or what the list holds instead.
+fn element<'a>(items: &'a mut [Value], token: &str, shown: &str) -> Result<&'a mut Value, String> {
+    let n = items.len();
+    index(token).and_then(|k| items.get_mut(k)).ok_or_else(|| {
+        format!(
+            "{shown} has {n} elements (0 to {}), no {token:?}",
+            n.saturating_sub(1)
+        )
+    })
+}
+
+/// A pointer that walks into a value that is neither an object nor a list.
+fn not_a_container(shown: &str, other: &Value) -> String {
+    format!("{shown} is {}, not an object or a list", kind(other))
 }
 
 fn index(token: &str) -> Option<usize> {

@@ -1,9 +1,8 @@
 //! The extractor of the session sub-routes: the `{id}` path segment, looked up in the
 //! registry, yields the session's handle (404 `session_not_found` otherwise).
 
-use axum::extract::{FromRequestParts, Path};
+use axum::extract::FromRequestParts;
 use axum::http::request::Parts;
-use uuid::Uuid;
 
 use crate::api::error::{ApiError, ErrorCode};
 use crate::api::state::AppState;
@@ -20,17 +19,9 @@ impl FromRequestParts<AppState> for PathSession {
         parts: &mut Parts,
         state: &AppState,
     ) -> Result<Self, Self::Rejection> {
-        let Path(raw) = Path::<String>::from_request_parts(parts, state)
-            .await
-            .map_err(|e| ApiError::new(ErrorCode::BadRequest, e.body_text()))?;
-        let id = Uuid::parse_str(&raw).map_err(|_| {
-            // Bounded echo: the segment is client text of any length.
-            let shown: String = raw.chars().take(64).collect();
-            ApiError::new(
-                ErrorCode::SessionNotFound,
-                format!("no session {shown:?}: session ids are UUIDs"),
-            )
-        })?;
+        let id =
+            crate::api::extract::path_uuid(parts, state, "session", ErrorCode::SessionNotFound)
+                .await?;
         state
             .sessions()
             .get(id)
