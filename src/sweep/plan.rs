@@ -87,8 +87,8 @@ fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value,
             Value::Object(map) => map
                 .get_mut(t)
                 .ok_or_else(|| format!("{shown} has no field {t:?}"))?,
-            Value::Array(items) => element(items, t, &shown)?,
-            other => return Err(not_a_container(&shown, other)),
+            Value::Array(items) => element(items, t, shown)?,
+            other => return Err(not_a_container(shown, other)),
         };
         walked.push('/');
         walked.push_str(t);
