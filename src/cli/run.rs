@@ -82,6 +82,22 @@ pub fn integration_by_name(name: &str) -> anyhow::Result<IntegrationParams> {
     })
 }
 
+/// The line naming a scheme other than the default, under the summary table: results of
+/// different schemes differ in their last bits and should not be compared unawares.
+fn integration_line(p: &IntegrationParams) -> Option<String> {
+    match (p.scheme, p.observer_method) {
+        (IntegrationScheme::Coupled, _) => None,
+        (IntegrationScheme::Multirate, method) => Some(format!(
+            "integration multirate: plant {} RK4 step(s) per sample, observer {} (docs/integration.md)",
+            p.plant_steps,
+            match method {
+                ObserverMethod::Rk4 => "RK4",
+                ObserverMethod::Rk3 => "RK3",
+            }
+        )),
+    }
+}
+
 /// Validates a scenario and sets its run up (the seed overrides the scenario's).
 pub fn prepare(scenario: Scenario, seed: Option<u64>) -> anyhow::Result<Simulation> {
     Simulation::new(scenario, seed).map_err(|e| anyhow::anyhow!("scenario: {e}"))
@@ -147,6 +163,9 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
         crate::recording::write_file(path, &sim)?;
     }
     print!("{}", summary_table(&summary, sim.sample_time()));
+    if let Some(line) = integration_line(&sim.scenario().integration) {
+        println!("{line}");
+    }
     if opts.compare {
         let other = match scenario.controller {
             ControllerConfig::Ftitsmc(_) => "ppfntsmc",

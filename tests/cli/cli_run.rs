@@ -315,8 +315,14 @@ fn integration_flag_selects_the_scheme() {
     let dir = tempfile::tempdir().unwrap();
     let ol = repo("api/scenarios/open-loop.json");
     let read = |d: &str| std::fs::read(dir.path().join(d).join("telemetry.csv")).unwrap();
-    run_to(&ol, &dir.path().join("c"), &[]);
-    run_to(&ol, &dir.path().join("m1"), &["--integration", "multirate"]);
+    let coupled = run_to(&ol, &dir.path().join("c"), &[]);
+    assert!(!String::from_utf8_lossy(&coupled.stdout).contains("integration"));
+    let m1 = run_to(&ol, &dir.path().join("m1"), &["--integration", "multirate"]);
+    let table = String::from_utf8_lossy(&m1.stdout);
+    assert!(
+        table.contains("integration multirate: plant 1 RK4 step(s) per sample, observer RK4"),
+        "{table}"
+    );
     run_to(&ol, &dir.path().join("m2"), &["--integration", "multirate"]);
     assert_eq!(read("m1"), read("m2"));
     assert_ne!(read("c"), read("m1"));
