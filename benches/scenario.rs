@@ -6,24 +6,15 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 
-use auvswarm::core::scenario::{self, IntegrationParams, IntegrationScheme, ObserverMethod};
+use auvswarm::core::scenario::{self, IntegrationParams};
 use auvswarm::core::sim::Simulation;
 
 /// The scheme by its `--integration` name (docs/integration.md).
 fn integration(name: &str) -> IntegrationParams {
-    let (scheme, observer_method) = match name {
-        "multirate" => (IntegrationScheme::Multirate, ObserverMethod::Rk4),
-        "multirate-rk3" => (IntegrationScheme::Multirate, ObserverMethod::Rk3),
-        _ => (IntegrationScheme::Coupled, ObserverMethod::Rk4),
-    };
-    IntegrationParams {
-        scheme,
-        observer_method,
-        ..IntegrationParams::default()
-    }
+    auvswarm::cli::run::integration_by_name(name).expect("a scheme the CLI knows")
 }
 
-const SCHEMES: [&str; 3] = ["coupled", "multirate", "multirate-rk3"];
+const SCHEMES: [&str; 3] = auvswarm::cli::run::INTEGRATION_NAMES;
 
 fn paper_scenario(c: &mut Criterion) {
     let mut g = c.benchmark_group("paper_scenario");

@@ -17,7 +17,7 @@
 
 use std::time::Instant;
 
-use auvswarm::core::scenario::{self, IntegrationParams, IntegrationScheme, ObserverMethod};
+use auvswarm::core::scenario;
 use auvswarm::core::sim::{Simulation, VehicleState};
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -39,31 +39,11 @@ fn row(work: &str, scheme: &str, wall_s: f64, simulated_s: f64, note: &str) {
     );
 }
 
-/// The schemes compared, by their `--integration` names.
-const SCHEMES: [(&str, IntegrationScheme, ObserverMethod); 3] = [
-    ("coupled", IntegrationScheme::Coupled, ObserverMethod::Rk4),
-    (
-        "multirate",
-        IntegrationScheme::Multirate,
-        ObserverMethod::Rk4,
-    ),
-    (
-        "multirate-rk3",
-        IntegrationScheme::Multirate,
-        ObserverMethod::Rk3,
-    ),
-];
+/// The schemes compared, by their `--integration` names (docs/integration.md).
+const SCHEMES: [&str; 3] = auvswarm::cli::run::INTEGRATION_NAMES;
 
-fn with_scheme(
-    mut s: scenario::Scenario,
-    scheme: IntegrationScheme,
-    observer_method: ObserverMethod,
-) -> scenario::Scenario {
-    s.integration = IntegrationParams {
-        scheme,
-        observer_method,
-        ..IntegrationParams::default()
-    };
+fn with_scheme(mut s: scenario::Scenario, name: &str) -> scenario::Scenario {
+    s.integration = auvswarm::cli::run::integration_by_name(name).expect("a scheme the CLI knows");
     s
 }
 
@@ -72,8 +52,8 @@ fn main() -> anyhow::Result<()> {
     println!("| work | integration | wall | real time | note |");
     println!("|---|---|---|---|---|");
 
-    for (name, scheme, method) in SCHEMES {
-        let paper = with_scheme(scenario::paper(), scheme, method);
+    for name in SCHEMES {
+        let paper = with_scheme(scenario::paper(), name);
         let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
         row(
             "paper scenario, simulation only",
@@ -87,8 +67,8 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
-    for (name, scheme, method) in SCHEMES {
-        let paper = with_scheme(scenario::paper(), scheme, method);
+    for name in SCHEMES {
+        let paper = with_scheme(scenario::paper(), name);
         let dir = tempfile::tempdir()?;
         let start = Instant::now();
         let (sim, sim_wall) = run(paper.clone());
@@ -111,8 +91,8 @@ fn main() -> anyhow::Result<()> {
 
     let sizes: &[usize] = if quick { &[100] } else { &[100, 1000] };
     for &n in sizes {
-        for (name, scheme, method) in SCHEMES {
-            let mut s = with_scheme(scenario::swarm(n), scheme, method);
+        for name in SCHEMES {
+            let mut s = with_scheme(scenario::swarm(n), name);
             s.duration_s = 10.0;
             s.telemetry.every = 10;
             let (sim, wall) = run(s);

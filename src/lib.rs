@@ -16,3 +16,4 @@ pub mod session;
 pub mod signals;
 pub mod sweep;
 pub mod telemetry;
+pub mod telemetry_csv;

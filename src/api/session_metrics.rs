@@ -77,36 +77,24 @@ impl Collector for AtScrape {
             in_flight as i64,
         )?;
 
-        let counts = self.sessions.counts_by_state();
-        {
-            let mut family = encoder.encode_descriptor(
-                "auvswarm_sessions",
-                "Sessions in the registry, by state.",
-                None,
-                MetricType::Gauge,
-            )?;
-            // Every state, zeros included, so a dashboard never sees a series vanish.
-            for state in SessionState::ALL {
-                let n = counts.get(&state).copied().unwrap_or(0);
-                let labels = [("state", state.as_str())];
-                ConstGauge::new(n as i64).encode(family.encode_family(&labels)?)?;
-            }
-        }
-
-        {
-            let counts = self.sweeps.counts_by_state();
-            let mut family = encoder.encode_descriptor(
-                "auvswarm_sweeps",
-                "Sweeps in the registry, by state.",
-                None,
-                MetricType::Gauge,
-            )?;
-            for state in SweepState::ALL {
-                let n = counts.get(&state).copied().unwrap_or(0);
-                let labels = [("state", state.as_str())];
-                ConstGauge::new(n as i64).encode(family.encode_family(&labels)?)?;
-            }
-        }
+        let sessions = self.sessions.counts_by_state();
+        by_state(
+            &mut encoder,
+            "auvswarm_sessions",
+            "Sessions in the registry, by state.",
+            SessionState::ALL
+                .iter()
+                .map(|st| (st.as_str(), sessions.get(st).copied().unwrap_or(0))),
+        )?;
+        let sweeps = self.sweeps.counts_by_state();
+        by_state(
+            &mut encoder,
+            "auvswarm_sweeps",
+            "Sweeps in the registry, by state.",
+            SweepState::ALL
+                .iter()
+                .map(|st| (st.as_str(), sweeps.get(st).copied().unwrap_or(0))),
+        )?;
 
         let sessions = self.sessions.list();
         let live: u64 = sessions.iter().map(|s| s.step).sum();
@@ -174,4 +162,19 @@ fn steps_per_second(s: &SessionInfo) -> Option<f64> {
     } else {
         None
     }
+}
+
+/// One gauge family labelled by `state`, every state given (zeros included, so a dashboard
+/// never sees a series vanish).
+fn by_state<'a>(
+    encoder: &mut DescriptorEncoder,
+    name: &str,
+    help: &str,
+    counts: impl Iterator<Item = (&'a str, usize)>,
+) -> std::fmt::Result {
+    let mut family = encoder.encode_descriptor(name, help, None, MetricType::Gauge)?;
+    for (state, n) in counts {
+        ConstGauge::new(n as i64).encode(family.encode_family(&[("state", state)])?)?;
+    }
+    Ok(())
 }

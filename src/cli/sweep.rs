@@ -4,7 +4,6 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use crate::core::sim::Simulation;
 use crate::sweep::runner::{self, Progress, RunOptions};
 use crate::sweep::shard::{self, Shard};
 use crate::sweep::{Plan, SweepSpec};
@@ -68,14 +67,6 @@ pub fn plan_command(path: &Path) -> i32 {
     }
 }
 
-/// Writes a kept run's telemetry as `auvswarm run` writes its telemetry.csv.
-fn write_telemetry(path: &Path, sim: &Simulation) -> std::io::Result<()> {
-    use std::io::Write as _;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    super::run::write_telemetry_csv(&mut w, sim.telemetry().iter())?;
-    w.flush()
-}
-
 /// Threads to use when `--jobs` is not given: every core.
 pub fn default_jobs() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -122,7 +113,7 @@ pub fn run_command(
             Progress::Auto
         },
         only: shard.map(|s| s.runs(plan.runs())),
-        telemetry: Some(write_telemetry),
+        write_telemetry: true,
     };
     let started = std::time::Instant::now();
     let result = runner::run_sweep(&plan, out, &opts).and_then(|report| match shard {

@@ -651,7 +651,7 @@ fn work(pool: &Pool, cancel: &CancellationToken) {
             let stop = || sweep.should_stop() || cancel.is_cancelled();
             // No directory: the server keeps no per-run files (`keep` is refused).
             if let Some(record) =
-                runner::run_one_until(&sweep.plan, index, Path::new(""), None, &stop)
+                runner::run_one_until(&sweep.plan, index, Path::new(""), false, &stop)
             {
                 sweep.finished_run(record);
             }

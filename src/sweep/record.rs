@@ -150,29 +150,33 @@ impl RunRecord {
     /// The record of a run that finished (or failed inside the engine) with `summary`.
     pub fn finished(run: &Run, summary: Summary, wall_time_s: f64) -> RunRecord {
         RunRecord {
-            index: run.index,
-            point: run.point,
-            seed: run.seed,
-            controller: run.controller.clone(),
-            values: run.values.clone(),
             outcome: summary.outcome.verdict().to_owned(),
             reason: reason(&summary),
             metrics: Metrics::from_summary(&summary),
-            wall_time_s,
             summary: Some(summary),
+            ..RunRecord::of(run, wall_time_s)
         }
     }
 
     /// The record of a run that could not start or stopped outside the engine's checks.
     pub fn failed(run: &Run, reason: String, wall_time_s: f64) -> RunRecord {
         RunRecord {
+            outcome: "failed".into(),
+            reason: Some(reason),
+            ..RunRecord::of(run, wall_time_s)
+        }
+    }
+
+    /// The run's identity (index, point, seed, controller, swept values) with no outcome yet.
+    fn of(run: &Run, wall_time_s: f64) -> RunRecord {
+        RunRecord {
             index: run.index,
             point: run.point,
             seed: run.seed,
             controller: run.controller.clone(),
             values: run.values.clone(),
-            outcome: "failed".into(),
-            reason: Some(reason),
+            outcome: String::new(),
+            reason: None,
             metrics: Metrics::default(),
             wall_time_s,
             summary: None,

@@ -35,9 +35,6 @@ pub enum Progress {
     Quiet,
 }
 
-/// Writes a run's telemetry to a file (the command line's CSV writer, for `keep`).
-pub type TelemetryWriter = fn(&Path, &Simulation) -> std::io::Result<()>;
-
 /// Options of [`run_sweep`].
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -47,8 +44,9 @@ pub struct RunOptions {
     pub progress: Progress,
     /// Only these run indices (a shard); `None` = every run.
     pub only: Option<Vec<u64>>,
-    /// Writes kept telemetry (`keep: ["telemetry"]`).
-    pub telemetry: Option<TelemetryWriter>,
+    /// Writes the telemetry.csv of the runs the spec keeps (`keep: ["telemetry"]`) into
+    /// `DIR/telemetry/`; `false` keeps none (the server, which stores no files).
+    pub write_telemetry: bool,
 }
 
 /// What a call of [`run_sweep`] did.
@@ -126,13 +124,8 @@ pub fn claim_dir(dir: &Path, plan: &Plan) -> anyhow::Result<()> {
 
 /// Runs run `index` to the end and returns its record; never panics and never fails:
 /// whatever goes wrong is the record's outcome and reason.
-pub fn run_one(
-    plan: &Plan,
-    index: u64,
-    dir: &Path,
-    telemetry: Option<TelemetryWriter>,
-) -> RunRecord {
-    run_one_until(plan, index, dir, telemetry, &|| false).expect("a run never asked to stop")
+pub fn run_one(plan: &Plan, index: u64, dir: &Path, write_telemetry: bool) -> RunRecord {
+    run_one_until(plan, index, dir, write_telemetry, &|| false).expect("a run never asked to stop")
 }
 
 /// As [`run_one`], but `stop` is asked after every sample and the run ends there, without a
@@ -142,7 +135,7 @@ pub fn run_one_until(
     plan: &Plan,
     index: u64,
     dir: &Path,
-    telemetry: Option<TelemetryWriter>,
+    write_telemetry: bool,
     stop: &dyn Fn() -> bool,
 ) -> Option<RunRecord> {
     let start = Instant::now();
@@ -164,7 +157,7 @@ pub fn run_one_until(
             ));
         }
     };
-    let keep = plan.keeps_telemetry(index) && telemetry.is_some();
+    let keep = plan.keeps_telemetry(index) && write_telemetry;
     if !keep {
         // The first sample's rows only: the summary never reads the telemetry, and a sweep
         // of thousands of runs should neither build nor hold every sample of each.
@@ -182,10 +175,10 @@ pub fn run_one_until(
         let wall = started.elapsed().as_secs_f64();
         let mut summary = sim.summary();
         summary.wall_time_s = Some(wall);
-        if keep && let Some(write) = telemetry {
+        if keep {
             let path = dir.join("telemetry").join(format!("{index:08}.csv"));
             std::fs::create_dir_all(dir.join("telemetry"))
-                .and_then(|_| write(&path, &sim))
+                .and_then(|_| write_telemetry_file(&path, &sim))
                 .map_err(|e| format!("writing {}: {e}", path.display()))?;
         }
         Ok::<_, String>(Some(summary))
@@ -298,7 +291,7 @@ pub fn run_sweep(plan: &Plan, dir: &Path, opts: &RunOptions) -> anyhow::Result<R
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&slot) = pending.get(k) else { break };
                     let index = scope[slot];
-                    let record = run_one(plan, index, dir, opts.telemetry);
+                    let record = run_one(plan, index, dir, opts.write_telemetry);
                     let text = serde_json::to_string(&record).expect("records serialise");
                     let path = record_path(dir, index);
                     let written = write_atomic(&path, text.as_bytes())
@@ -365,4 +358,12 @@ pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::
         super::report::markdown(&report).as_bytes(),
     )?;
     Ok(())
+}
+
+/// A kept run's telemetry.csv, as `auvswarm run` writes it.
+fn write_telemetry_file(path: &Path, sim: &Simulation) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    crate::telemetry_csv::write_telemetry_csv(&mut w, sim.telemetry().iter())?;
+    w.flush()
 }

@@ -92,7 +92,7 @@ fn local_outputs(spec: &Value) -> (String, String) {
         jobs: 1,
         progress: Progress::Quiet,
         only: None,
-        telemetry: None,
+        write_telemetry: false,
     };
     let report = run_sweep(&plan, dir.path(), &opts).unwrap();
     write_outputs(dir.path(), &plan, &report.records).unwrap();

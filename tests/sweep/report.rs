@@ -121,7 +121,7 @@ fn a_real_sweeps_report_is_the_same_for_one_and_two_threads() {
             jobs,
             progress: auvswarm::sweep::runner::Progress::Quiet,
             only: None,
-            telemetry: None,
+            write_telemetry: false,
         };
         let rep = auvswarm::sweep::runner::run_sweep(&plan, dir.path(), &opts).unwrap();
         auvswarm::sweep::runner::write_outputs(dir.path(), &plan, &rep.records).unwrap();

@@ -18,7 +18,7 @@ fn opts(jobs: usize) -> RunOptions {
         jobs,
         progress: Progress::Quiet,
         only: None,
-        telemetry: None,
+        write_telemetry: false,
     }
 }
 
@@ -148,10 +148,7 @@ fn a_diverging_run_is_a_failed_row_and_the_sweep_goes_on() {
         &plan,
         dir.path(),
         &RunOptions {
-            telemetry: Some(|path, sim| {
-                let mut f = std::fs::File::create(path)?;
-                auvswarm::cli::run::write_telemetry_csv(&mut f, sim.telemetry().iter())
-            }),
+            write_telemetry: true,
             ..opts(2)
         },
     )

@@ -249,7 +249,7 @@ pub async fn get_session_telemetry(
         TelemetryFormat::Json => Ok(ApiJson(TelemetryResponse { telemetry: rows }).into_response()),
         TelemetryFormat::Csv => {
             let mut csv = Vec::with_capacity(64 + rows.len() * 1024);
-            crate::cli::run::write_telemetry_csv(&mut csv, rows.iter())
+            crate::telemetry_csv::write_telemetry_csv(&mut csv, rows.iter())
                 .map_err(ApiError::internal)?;
             Ok((
                 [(

@@ -128,47 +128,55 @@ impl Simulation {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let (h, eso_params) = (self.h, &self.eso_params);
-        if let Some(grid) = &self.multirate {
-            if self.followers.len() < PARALLEL_FOLLOWERS {
-                for f in &mut self.followers {
-                    grid.integrate(f, t, eso_params, &vc)?;
-                }
-                return Ok(());
-            }
-            let first_failure = self
-                .followers
-                .par_iter_mut()
-                .enumerate()
-                .filter_map(|(i, f)| grid.integrate(f, t, eso_params, &vc).err().map(|e| (i, e)))
-                .min_by_key(|(i, _)| *i);
-            return match first_failure {
-                Some((_, e)) => Err(e),
-                None => Ok(()),
-            };
-        }
-        if self.followers.len() < PARALLEL_FOLLOWERS {
-            for f in &mut self.followers {
-                integrate_follower(f, t, h, n_sub, eso_params, &vc)?;
-            }
-            return Ok(());
-        }
-        // Followers do not interact over [t, t + Ts): each integrates alone, bit for bit as
-        // in the serial loop, and the first failure in scenario order is the one reported.
-        let first_failure = self
-            .followers
-            .par_iter_mut()
-            .enumerate()
-            .filter_map(|(i, f)| {
+        match &self.multirate {
+            Some(grid) => each_follower(&mut self.followers, |f| {
+                grid.integrate(f, t, eso_params, &vc)
+            }),
+            None => each_follower(&mut self.followers, |f| {
                 integrate_follower(f, t, h, n_sub, eso_params, &vc)
-                    .err()
-                    .map(|e| (i, e))
-            })
-            .min_by_key(|(i, _)| *i);
-        match first_failure {
-            Some((_, e)) => Err(e),
-            None => Ok(()),
+            }),
         }
     }
+}
+
+/// `step` on every follower over one sample, shared among threads from [`PARALLEL_FOLLOWERS`]
+/// on: followers do not interact over [t, t + Ts), so each integrates alone, bit for bit as in
+/// the serial loop, and the first failure in scenario order is the one reported.
+#[inline(always)]
+fn each_follower<F>(followers: &mut [Follower], step: F) -> Result<(), Failure>
+where
+    F: Fn(&mut Follower) -> Result<(), Failure> + Sync,
+{
+    if followers.len() < PARALLEL_FOLLOWERS {
+        return followers.iter_mut().try_for_each(step);
+    }
+    let first_failure = followers
+        .par_iter_mut()
+        .enumerate()
+        .filter_map(|(i, f)| step(f).err().map(|e| (i, e)))
+        .min_by_key(|(i, _)| *i);
+    match first_failure {
+        Some((_, e)) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// `Err(Diverged)` naming the follower unless its new plant and observer states are finite.
+#[inline]
+fn check_finite(id: u32, plant: &PlantState, eso: &EsoState) -> Result<(), Failure> {
+    if !plant.is_finite() {
+        return Err(follower_error(
+            id,
+            SimError::Diverged("non-finite vehicle state".into()),
+        ));
+    }
+    if !eso.is_finite() {
+        return Err(follower_error(
+            id,
+            SimError::Diverged("non-finite observer state".into()),
+        ));
+    }
+    Ok(())
 }
 
 /// From this many followers the plant and observer integration of a sample is shared among
@@ -211,31 +219,7 @@ fn integrate_follower(
         )
         .map_err(|e| follower_error(f.id, e))?;
     }
-    if !(y
-        .plant
-        .eta
-        .iter()
-        .chain(y.plant.v.iter())
-        .all(|x| x.is_finite()))
-    {
-        return Err(follower_error(
-            f.id,
-            SimError::Diverged("non-finite vehicle state".into()),
-        ));
-    }
-    if !(y
-        .eso
-        .x1_hat
-        .iter()
-        .chain(y.eso.x2_hat.iter())
-        .chain(y.eso.dl_hat.iter())
-        .all(|x| x.is_finite()))
-    {
-        return Err(follower_error(
-            f.id,
-            SimError::Diverged("non-finite observer state".into()),
-        ));
-    }
+    check_finite(f.id, &y.plant, &y.eso)?;
     f.state = y.plant;
     f.eso = y.eso;
     Ok(())
@@ -396,12 +380,7 @@ impl Multirate {
             }
             pose0 = pose1;
         }
-        if !x.is_finite() {
-            return Err(err(SimError::Diverged("non-finite vehicle state".into())));
-        }
-        if !eso.is_finite() {
-            return Err(err(SimError::Diverged("non-finite observer state".into())));
-        }
+        check_finite(id, &x, &eso)?;
         f.state = x;
         f.eso = eso;
         Ok(())
