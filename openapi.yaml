@@ -2470,6 +2470,9 @@ components:
       properties:
         pointer:
           type: string
+          description: >-
+            RFC 6901 pointer into the scenario, e.g. `/current/mu`; a `*` step stands for every
+            element there (`/followers/*/fault/health/*`).
         values:
           type: array
         range:

@@ -72,37 +72,82 @@ fn tokens(pointer: &str) -> Result<Vec<String>, String> {
 
 /// Writes `value` at `pointer` in `doc`: every step but the last must exist; the last may
 /// add a key to an object. A number drawn for a place that holds an integer is rounded.
+/// A `*` step stands for every element of a list (or member of an object) there; below a
+/// `*`, only places that exist are written and a branch without the rest of the path is
+/// passed over, but the pointer must reach one place at least. Returns the value written
+/// at the first place.
 fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value, String> {
     let tokens = tokens(pointer)?;
-    let (last, path) = tokens.split_last().expect("split gives one token at least");
-    let mut here = doc;
-    let mut walked = String::new();
-    for t in path {
-        let shown = if walked.is_empty() {
-            "the scenario"
-        } else {
-            &walked
-        };
-        here = match here {
-            Value::Object(map) => map
-                .get_mut(t)
-                .ok_or_else(|| format!("{shown} has no field {t:?}"))?,
-            Value::Array(items) => element(items, t, shown)?,
-            other => return Err(not_a_container(shown, other)),
-        };
-        walked.push('/');
-        walked.push_str(t);
-    }
+    let mut first = None;
+    write_at(doc, &tokens, String::new(), false, value, &mut first)?;
+    first.ok_or_else(|| format!("{pointer} matches no place in the scenario"))
+}
+
+/// One step of [`set_pointer`]: `walked` is the pointer so far, `wild` whether a `*` lies
+/// behind (then a missing step skips the branch instead of failing).
+fn write_at(
+    here: &mut Value,
+    tokens: &[String],
+    walked: String,
+    wild: bool,
+    value: &Sampled,
+    first: &mut Option<Value>,
+) -> Result<(), String> {
+    let (t, rest) = tokens
+        .split_first()
+        .expect("a pointer has one token at least");
     let shown = if walked.is_empty() {
         "the scenario".to_owned()
     } else {
-        walked
+        walked.clone()
     };
-    let slot = match here {
-        Value::Object(map) => map.entry(last.clone()).or_insert(Value::Null),
-        Value::Array(items) => element(items, last, &shown)?,
+    if t == "*" {
+        let children: Vec<(String, &mut Value)> = match here {
+            Value::Object(map) => map.iter_mut().map(|(k, v)| (k.clone(), v)).collect(),
+            Value::Array(items) => items
+                .iter_mut()
+                .enumerate()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
+            _ if wild => return Ok(()),
+            other => return Err(not_a_container(&shown, other)),
+        };
+        for (key, child) in children {
+            let at = format!("{walked}/{key}");
+            if rest.is_empty() {
+                write_value(child, value, first)?;
+            } else {
+                write_at(child, rest, at, true, value, first)?;
+            }
+        }
+        return Ok(());
+    }
+    let next = match here {
+        Value::Object(map) if rest.is_empty() && !wild => {
+            Some(map.entry(t.clone()).or_insert(Value::Null))
+        }
+        Value::Object(map) => match map.get_mut(t) {
+            Some(v) => Some(v),
+            None if wild => None,
+            None => return Err(format!("{shown} has no field {t:?}")),
+        },
+        Value::Array(items) if wild => index(t).and_then(|k| items.get_mut(k)),
+        Value::Array(items) => Some(element(items, t, &shown)?),
+        _ if wild => None,
         other => return Err(not_a_container(&shown, other)),
     };
+    let Some(next) = next else {
+        return Ok(());
+    };
+    if rest.is_empty() {
+        write_value(next, value, first)
+    } else {
+        write_at(next, rest, format!("{walked}/{t}"), wild, value, first)
+    }
+}
+
+/// Writes one place: a number drawn for a place that holds an integer is rounded.
+fn write_value(slot: &mut Value, value: &Sampled, first: &mut Option<Value>) -> Result<(), String> {
     let written = match value {
         Sampled::Json(v) => v.clone(),
         Sampled::Number(x) if slot.is_u64() || slot.is_i64() => Value::from(x.round() as i64),
@@ -110,8 +155,17 @@ fn set_pointer(doc: &mut Value, pointer: &str, value: &Sampled) -> Result<Value,
             .map(Value::Number)
             .ok_or_else(|| format!("drew {x}, not a finite number"))?,
     };
-    *slot = written.clone();
-    Ok(written)
+    first.get_or_insert_with(|| written.clone());
+    *slot = written;
+    Ok(())
+}
+
+/// Whether the concrete pointer `at` lies at or under `pattern`, whose `*` steps match any.
+fn under_pattern(at: &str, pattern: &str) -> bool {
+    let (Ok(at), Ok(pattern)) = (tokens(at), tokens(pattern)) else {
+        return false;
+    };
+    at.len() >= pattern.len() && pattern.iter().zip(&at).all(|(p, a)| p == "*" || p == a)
 }
 
 /// The element of a list that a pointer token names, or what the list holds instead.
@@ -386,7 +440,7 @@ impl Plan {
                 .parameters
                 .iter()
                 .map(|p| p.pointer.as_str())
-                .filter(|ptr| at == *ptr || at.starts_with(&format!("{ptr}/")))
+                .filter(|ptr| under_pattern(&at, ptr))
                 .max_by_key(|ptr| ptr.len())
                 .map(str::to_owned)
         };

@@ -464,3 +464,57 @@ fn plan_into_a_closed_pipe_is_not_a_panic() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn a_wildcard_step_writes_every_place_that_exists_and_blames_the_pattern() {
+    let p = plan(json!({
+        "base": {"preset": "paper"}, "seeds": [1],
+        "parameters": [{"pointer": "/followers/*/fault/health/*", "values": [0.4]}]
+    }))
+    .unwrap();
+    let (run, scenario) = p.build(0).unwrap();
+    assert_eq!(run.values, vec![json!(0.4)]);
+    // The paper gives faults to followers 1, 2 and 4; follower 3 and 5 have none and stay so.
+    let faulty: Vec<usize> = scenario
+        .followers
+        .iter()
+        .enumerate()
+        .filter_map(|(k, f)| f.fault.as_ref().map(|_| k))
+        .collect();
+    assert_eq!(faulty, vec![0, 1, 3]);
+    for k in faulty {
+        assert_eq!(
+            scenario.followers[k].fault.as_ref().unwrap().health,
+            [0.4; 6]
+        );
+    }
+    // An out-of-range value through the pattern names the pattern as the pointer at fault.
+    let p = plan(json!({
+        "base": {"preset": "paper"}, "seeds": [1],
+        "parameters": [{"pointer": "/followers/*/fault/health/*", "values": [1.5]}]
+    }))
+    .unwrap();
+    let e = p.validate().unwrap_err();
+    assert_eq!(
+        e.pointer.as_deref(),
+        Some("/followers/*/fault/health/*"),
+        "{e}"
+    );
+    // A pattern that reaches nothing is an error, not a silent no-op.
+    let p = plan(json!({
+        "base": {"preset": "paper"}, "seeds": [1],
+        "parameters": [{"pointer": "/followers/*/no_such_field", "values": [1]}]
+    }))
+    .unwrap();
+    assert_eq!(
+        p.validate().unwrap_err().to_string(),
+        "run 0: parameter /followers/*/no_such_field: /followers/*/no_such_field matches no place in the scenario"
+    );
+    // Without a wildcard the rules are unchanged: a missing step is an error.
+    let p = plan(json!({
+        "base": {"preset": "paper"}, "seeds": [1],
+        "parameters": [{"pointer": "/followers/2/fault/health/0", "values": [0.5]}]
+    }))
+    .unwrap();
+    assert!(p.validate().unwrap_err().to_string().contains("null"));
+}
