@@ -2632,7 +2632,7 @@ components:
       description: The columns of `runs.csv` after `reason` (`docs/sweeps.md`); null where the run has no value.
       type: object
       additionalProperties: false
-      required: [settling_time_s, bound_exits, samples_outside_bound, max_final_error, trigger_ratio, saturated_fraction, observer_rms_velocity, observer_rms_disturbance]
+      required: [settling_time_s, bound_exits, samples_outside_bound, max_final_error, trigger_ratio, saturated_fraction, observer_rms_velocity, observer_rms_disturbance, reconfigurations, final_tree_cost_m, total_assignment_cost_m, max_assignment_cost_m, follower_settling_time_s]
       properties:
         settling_time_s:
           type: [number, "null"]
@@ -2652,6 +2652,26 @@ components:
           type: [number, "null"]
         observer_rms_disturbance:
           type: [number, "null"]
+        reconfigurations:
+          type: integer
+          minimum: 0
+          description: Tree or formation changes after the initial tree.
+        final_tree_cost_m:
+          type: [number, "null"]
+          description: Cost of the communication tree in force at the end, m.
+        total_assignment_cost_m:
+          type: [number, "null"]
+          description: Hungarian assignment cost summed over the formation changes, m; null without one.
+        max_assignment_cost_m:
+          type: [number, "null"]
+          description: Largest assignment cost of one formation change, m; null without one.
+        follower_settling_time_s:
+          type: object
+          description: Each follower's settling time in its final formation phase, s, by follower id (`runs.csv`'s `settling_time_s.fID`); null for a follower that never settled.
+          propertyNames:
+            pattern: "^[0-9]+$"
+          additionalProperties:
+            type: [number, "null"]
     SweepReport:
       description: "`report.json` (`docs/sweeps.md`, The report)."
       type: object

@@ -234,7 +234,7 @@ pub async fn get_sweep_runs(
     let plan = sweep.plan();
     match q.format.unwrap_or_default() {
         RunsFormat::Csv => {
-            let csv = crate::sweep::record::runs_csv(&plan.pointers(), &records);
+            let csv = crate::sweep::record::runs_csv(plan, &records);
             Ok((
                 [(
                     header::CONTENT_TYPE,

@@ -3,11 +3,12 @@
 //! `spec` is the JSON a user writes; `sample` makes the points from the spec's master seed;
 //! `plan` expands the spec into runs (run i a pure function of the spec and i) and builds
 //! each run's scenario through the core's validation; `record` is a finished run and
-//! `runs.csv`; `runner` the local thread pool with its atomic, resumable directory;
+//! `runs.csv`, `parquet` the same table as `runs.parquet`; `runner` the local thread pool with its atomic, resumable directory;
 //! `stats` and `report` the per-group statistics and paired comparisons; `shard` one
 //! machine's share of a sweep and the merge of the shards. Synchronous like the core; the
 //! command line calls it and it never calls the command line.
 
+pub mod parquet;
 pub mod plan;
 pub mod record;
 pub mod report;

@@ -20,6 +20,8 @@ pub struct Plan {
     controllers: Vec<(String, Option<Value>)>,
     points: Vec<Vec<Sampled>>,
     runs: u64,
+    /// The base scenario's follower ids, in scenario order.
+    followers: Vec<u32>,
 }
 
 /// One run of the plan, with its parameter values as written into the scenario.
@@ -310,6 +312,7 @@ impl Plan {
             controllers,
             points,
             runs,
+            followers: base_scenario.followers.iter().map(|f| f.id).collect(),
         })
     }
 
@@ -340,6 +343,11 @@ impl Plan {
             .iter()
             .map(|p| p.pointer.as_str())
             .collect()
+    }
+    /// The base scenario's follower ids, in scenario order: the per-follower columns of
+    /// `runs.csv` (a swept parameter may change a run's followers; the columns do not).
+    pub fn follower_ids(&self) -> &[u32] {
+        &self.followers
     }
     /// Whether run `index` keeps its telemetry.
     pub fn keeps_telemetry(&self, index: u64) -> bool {

@@ -1,16 +1,18 @@
 //! One finished run of a sweep: its identity, outcome and the metrics a sweep compares,
 //! taken from the engine's summary; and `runs.csv`, one row per run.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use crate::core::sim::{Outcome, Summary};
+use crate::core::sim::{Outcome, ReconfigurationCause, Summary};
 
-use super::plan::Run;
+use super::plan::{Plan, Run};
 
-/// The per-run numbers of `runs.csv` and the report, each one number per run.
+/// The per-run numbers of `runs.csv` and the report: one number per run each, but for the
+/// per-follower settling times (one column per follower, not in the report).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     /// Slowest follower's settling time in its final formation phase, s; null when some
@@ -30,10 +32,23 @@ pub struct Metrics {
     pub observer_rms_velocity: Option<f64>,
     /// Largest observer RMS disturbance error (D̂l − Dl), any follower and channel.
     pub observer_rms_disturbance: Option<f64>,
+    /// Tree or formation changes after the initial tree (comm losses, restores, formation
+    /// changes, recomputes).
+    pub reconfigurations: u64,
+    /// Cost of the communication tree in force at the end (the last reconfiguration's), m,
+    /// under the scenario's reconfiguration metric; null when the run never started.
+    pub final_tree_cost_m: Option<f64>,
+    /// Hungarian assignment cost summed over the formation changes, m; null without one.
+    pub total_assignment_cost_m: Option<f64>,
+    /// Largest assignment cost of one formation change, m; null without one.
+    pub max_assignment_cost_m: Option<f64>,
+    /// Each follower's settling time in its final formation phase, s, by follower id; null
+    /// for a follower whose final phase never settled.
+    pub follower_settling_time_s: BTreeMap<u32, Option<f64>>,
 }
 
-/// The metrics' names, in `runs.csv` order.
-pub const METRICS: [&str; 8] = [
+/// The one-number-per-run metrics' names, in `runs.csv` order.
+pub const METRICS: [&str; 12] = [
     "settling_time_s",
     "bound_exits",
     "samples_outside_bound",
@@ -42,7 +57,19 @@ pub const METRICS: [&str; 8] = [
     "saturated_fraction",
     "observer_rms_velocity",
     "observer_rms_disturbance",
+    "reconfigurations",
+    "final_tree_cost_m",
+    "total_assignment_cost_m",
+    "max_assignment_cost_m",
 ];
+
+/// The metrics that are counts: integers every run has (0 for a run that never started).
+pub const COUNT_METRICS: [&str; 3] = ["bound_exits", "samples_outside_bound", "reconfigurations"];
+
+/// The heading of follower `id`'s settling-time column.
+pub fn follower_settling_column(id: u32) -> String {
+    format!("settling_time_s.f{id}")
+}
 
 fn max_of(xs: impl Iterator<Item = f64>) -> Option<f64> {
     xs.fold(None, |m, x| Some(m.map_or(x, |m: f64| m.max(x))))
@@ -58,6 +85,12 @@ impl Metrics {
             max_of(f.iter().filter_map(|f| f.settling_time_s))
         };
         let ratios: Vec<f64> = f.iter().flat_map(|f| f.trigger_ratio).collect();
+        let changes = s
+            .reconfigurations
+            .iter()
+            .filter(|r| r.cause != ReconfigurationCause::Initial);
+        let assignment_costs: Vec<f64> =
+            changes.clone().filter_map(|r| r.assignment_cost).collect();
         Metrics {
             settling_time_s,
             bound_exits: f.iter().map(|f| f.bound_exits).sum(),
@@ -70,20 +103,40 @@ impl Metrics {
             observer_rms_disturbance: max_of(
                 f.iter().flat_map(|f| f.observer_rms_error.disturbance),
             ),
+            reconfigurations: changes.count() as u64,
+            final_tree_cost_m: s.reconfigurations.last().map(|r| r.tree_cost),
+            total_assignment_cost_m: (!assignment_costs.is_empty())
+                .then(|| assignment_costs.iter().sum()),
+            max_assignment_cost_m: max_of(assignment_costs.iter().copied()),
+            follower_settling_time_s: f.iter().map(|f| (f.id, f.settling_time_s)).collect(),
+        }
+    }
+
+    /// The count metric called `name` ([`COUNT_METRICS`]), if it is one.
+    pub fn count(&self, name: &str) -> Option<u64> {
+        match name {
+            "bound_exits" => Some(self.bound_exits),
+            "samples_outside_bound" => Some(self.samples_outside_bound),
+            "reconfigurations" => Some(self.reconfigurations),
+            _ => None,
         }
     }
 
     /// The metric called `name` ([`METRICS`]) as a number, if the run has it.
     pub fn get(&self, name: &str) -> Option<f64> {
+        if let Some(n) = self.count(name) {
+            return Some(n as f64);
+        }
         match name {
             "settling_time_s" => self.settling_time_s,
-            "bound_exits" => Some(self.bound_exits as f64),
-            "samples_outside_bound" => Some(self.samples_outside_bound as f64),
             "max_final_error" => self.max_final_error,
             "trigger_ratio" => self.trigger_ratio,
             "saturated_fraction" => self.saturated_fraction,
             "observer_rms_velocity" => self.observer_rms_velocity,
             "observer_rms_disturbance" => self.observer_rms_disturbance,
+            "final_tree_cost_m" => self.final_tree_cost_m,
+            "total_assignment_cost_m" => self.total_assignment_cost_m,
+            "max_assignment_cost_m" => self.max_assignment_cost_m,
             _ => None,
         }
     }
@@ -184,6 +237,115 @@ impl RunRecord {
     }
 }
 
+/// One column of `runs.csv` and `runs.parquet`, a value per record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// Heading.
+    pub name: String,
+    /// Whether a record may have no value (an empty cell, a null).
+    pub nullable: bool,
+    /// The values, in record order.
+    pub values: Values,
+}
+
+/// A column's values, typed as `runs.parquet` keeps them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Values {
+    /// Indices, seeds and counts.
+    Count(Vec<u64>),
+    /// Numbers; `None` where the run has none or it is not finite.
+    Number(Vec<Option<f64>>),
+    /// Text; `None` where the run has none.
+    Text(Vec<Option<String>>),
+    /// A swept parameter's values as written into the scenario.
+    Parameter(Vec<Value>),
+}
+
+/// A swept parameter's value as its `runs.csv` cell holds it (before quoting): a string as
+/// itself, anything else as JSON.
+pub fn parameter_text(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// The columns of `runs.csv` and `runs.parquet` for `records` (in the order given): run,
+/// point, seed, controller, the swept parameters (headed by their pointers), outcome,
+/// reason, [`METRICS`], then one settling time per follower of the base scenario.
+pub fn columns(plan: &Plan, records: &[RunRecord]) -> Vec<Column> {
+    let count = |name: &str, f: &dyn Fn(&RunRecord) -> u64| Column {
+        name: name.into(),
+        nullable: false,
+        values: Values::Count(records.iter().map(f).collect()),
+    };
+    let finite = |x: Option<f64>| x.filter(|x| x.is_finite());
+    let mut out = vec![
+        count("run", &|r| r.index),
+        count("point", &|r| r.point),
+        count("seed", &|r| r.seed),
+        Column {
+            name: "controller".into(),
+            nullable: false,
+            values: Values::Text(records.iter().map(|r| Some(r.controller.clone())).collect()),
+        },
+    ];
+    for (k, p) in plan.pointers().iter().enumerate() {
+        out.push(Column {
+            name: (*p).into(),
+            nullable: false,
+            values: Values::Parameter(
+                records
+                    .iter()
+                    .map(|r| r.values.get(k).cloned().unwrap_or(Value::Null))
+                    .collect(),
+            ),
+        });
+    }
+    out.push(Column {
+        name: "outcome".into(),
+        nullable: false,
+        values: Values::Text(records.iter().map(|r| Some(r.outcome.clone())).collect()),
+    });
+    out.push(Column {
+        name: "reason".into(),
+        nullable: true,
+        values: Values::Text(records.iter().map(|r| r.reason.clone()).collect()),
+    });
+    for m in METRICS {
+        out.push(if COUNT_METRICS.contains(&m) {
+            count(m, &|r| r.metrics.count(m).unwrap_or(0))
+        } else {
+            Column {
+                name: m.into(),
+                nullable: true,
+                values: Values::Number(records.iter().map(|r| finite(r.metrics.get(m))).collect()),
+            }
+        });
+    }
+    for id in plan.follower_ids() {
+        out.push(Column {
+            name: follower_settling_column(*id),
+            nullable: true,
+            values: Values::Number(
+                records
+                    .iter()
+                    .map(|r| {
+                        finite(
+                            r.metrics
+                                .follower_settling_time_s
+                                .get(id)
+                                .copied()
+                                .flatten(),
+                        )
+                    })
+                    .collect(),
+            ),
+        });
+    }
+    out
+}
+
 /// A CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180).
 fn field(out: &mut String, text: &str) {
     if text.contains([',', '"', '\n', '\r']) {
@@ -195,51 +357,36 @@ fn field(out: &mut String, text: &str) {
     }
 }
 
-fn number(out: &mut String, digits: &mut ryu::Buffer, x: Option<f64>) {
-    if let Some(x) = x.filter(|x| x.is_finite()) {
-        out.push_str(digits.format_finite(x));
-    }
-}
-
-/// `runs.csv`: a header and one row per record, in the order given. Numbers are in their
-/// shortest round-trip form, so the file is the same for the same runs on any machine.
-pub fn runs_csv(pointers: &[&str], records: &[RunRecord]) -> String {
-    let mut out = String::from("run,point,seed,controller");
-    for p in pointers {
-        out.push(',');
-        field(&mut out, p);
-    }
-    out.push_str(",outcome,reason");
-    for m in METRICS {
-        out.push(',');
-        out.push_str(m);
+/// `runs.csv`: a header and one row per record, in the order given ([`columns`]). Numbers
+/// are in their shortest round-trip form, so the file is the same for the same runs on any
+/// machine.
+pub fn runs_csv(plan: &Plan, records: &[RunRecord]) -> String {
+    let columns = columns(plan, records);
+    let mut out = String::new();
+    for (k, c) in columns.iter().enumerate() {
+        if k > 0 {
+            out.push(',');
+        }
+        field(&mut out, &c.name);
     }
     out.push('\n');
     let mut digits = ryu::Buffer::new();
-    for r in records {
-        let _ = write!(out, "{},{},{},", r.index, r.point, r.seed);
-        field(&mut out, &r.controller);
-        for v in &r.values {
-            out.push(',');
-            match v {
-                Value::String(s) => field(&mut out, s),
-                other => field(&mut out, &other.to_string()),
+    for row in 0..records.len() {
+        for (k, c) in columns.iter().enumerate() {
+            if k > 0 {
+                out.push(',');
             }
-        }
-        out.push(',');
-        out.push_str(&r.outcome);
-        out.push(',');
-        field(&mut out, r.reason.as_deref().unwrap_or(""));
-        for m in METRICS {
-            out.push(',');
-            match m {
-                "bound_exits" => {
-                    let _ = write!(out, "{}", r.metrics.bound_exits);
+            match &c.values {
+                Values::Count(v) => {
+                    let _ = write!(out, "{}", v[row]);
                 }
-                "samples_outside_bound" => {
-                    let _ = write!(out, "{}", r.metrics.samples_outside_bound);
+                Values::Number(v) => {
+                    if let Some(x) = v[row] {
+                        out.push_str(digits.format_finite(x));
+                    }
                 }
-                _ => number(&mut out, &mut digits, r.metrics.get(m)),
+                Values::Text(v) => field(&mut out, v[row].as_deref().unwrap_or("")),
+                Values::Parameter(v) => field(&mut out, &parameter_text(&v[row])),
             }
         }
         out.push('\n');

@@ -335,12 +335,15 @@ pub fn run_sweep(plan: &Plan, dir: &Path, opts: &RunOptions) -> anyhow::Result<R
     })
 }
 
-/// Writes `runs.csv` (one row per record, in run order), `timings.csv` (each run's wall
-/// time, kept apart so `runs.csv` is the same on any machine and any number of threads),
-/// `report.json` and `report.md`.
+/// Writes `runs.csv` and `runs.parquet` (one row per record, in run order), `timings.csv`
+/// (each run's wall time, kept apart so the runs tables are the same on any machine and any
+/// number of threads), `report.json` and `report.md`.
 pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::Result<()> {
-    let csv = super::record::runs_csv(&plan.pointers(), records);
+    let csv = super::record::runs_csv(plan, records);
     write_atomic(&dir.join("runs.csv"), csv.as_bytes())?;
+    let parquet = super::parquet::runs_parquet(plan, records)
+        .map_err(|e| anyhow::anyhow!("encoding runs.parquet: {e}"))?;
+    write_atomic(&dir.join("runs.parquet"), &parquet)?;
     let mut timings = String::from("run,wall_time_s\n");
     let mut digits = ryu::Buffer::new();
     for r in records {

@@ -75,7 +75,16 @@ fn runs_csv_is_byte_identical_for_one_and_two_threads() {
             "trigger_ratio",
             "saturated_fraction",
             "observer_rms_velocity",
-            "observer_rms_disturbance"
+            "observer_rms_disturbance",
+            "reconfigurations",
+            "final_tree_cost_m",
+            "total_assignment_cost_m",
+            "max_assignment_cost_m",
+            "settling_time_s.f1",
+            "settling_time_s.f2",
+            "settling_time_s.f3",
+            "settling_time_s.f4",
+            "settling_time_s.f5"
         ]
     );
     // Row k is run k, its seed and controller as the plan says.
@@ -196,7 +205,7 @@ fn sweep_run_on_the_command_line_writes_the_tables_and_refuses_another_spec_with
         stderr.contains("sweep: 12/12 runs done, 0 failed"),
         "{stderr}"
     );
-    for f in ["runs.csv", "timings.csv", "sweep.json"] {
+    for f in ["runs.csv", "runs.parquet", "timings.csv", "sweep.json"] {
         assert!(out.join(f).exists(), "{f}");
     }
     let other = dir.path().join("other.json");
