@@ -1211,15 +1211,17 @@ paths:
       description: |
         The runs finished so far with index `from` or more, in run order, at most `limit`
         of them; `next` is where the next page starts. `format=csv` is the CLI's `runs.csv`
-        (header and those rows): once the sweep is done and without `from` or `limit`, the same
-        bytes as `auvswarm sweep run` writes for the same spec. Bad query values are 400.
+        (header and those rows) and `format=parquet` its `runs.parquet` (those rows, typed
+        columns; a swept parameter's column type is decided by the values on the page): once
+        the sweep is done and without `from` or `limit`, the same bytes as `auvswarm sweep run`
+        writes for the same spec. Bad query values are 400.
       tags: [sweeps]
       parameters:
         - name: format
           in: query
           schema:
             type: string
-            enum: [json, csv]
+            enum: [json, csv, parquet]
             default: json
         - name: from
           in: query
@@ -1245,6 +1247,10 @@ paths:
             text/csv:
               schema:
                 type: string
+            application/vnd.apache.parquet:
+              schema:
+                type: string
+                format: binary
         "400":
           $ref: "#/components/responses/Error"
         "401":

@@ -1,6 +1,6 @@
 //! The sweep routes: submit a sweep spec, list and inspect sweeps, page through their runs
-//! (JSON, or the CLI's `runs.csv`), read the report, cancel. The spec is decoded here and
-//! handed to `crate::sweep` (expansion, validation) and the sweep registry (limits, the
+//! (JSON, or the CLI's `runs.csv` or `runs.parquet`), read the report, cancel. The spec is
+//! decoded here and handed to `crate::sweep` (expansion, validation) and the sweep registry (limits, the
 //! pool); nothing about sweeps is decided in this module.
 
 use std::collections::BTreeMap;
@@ -81,13 +81,15 @@ pub enum RunsFormat {
     Json,
     /// The CLI's `runs.csv`.
     Csv,
+    /// The CLI's `runs.parquet`.
+    Parquet,
 }
 
 /// Query of `GET /v1/sweeps/{id}/runs`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunsQuery {
-    /// `json` (default) or `csv`.
+    /// `json` (default), `csv` or `parquet`.
     pub format: Option<RunsFormat>,
     /// First run index (default 0).
     pub from: Option<u64>,
@@ -219,8 +221,10 @@ fn row(plan: &Plan, r: RunRecord) -> RunRow {
 }
 
 /// `GET /v1/sweeps/{id}/runs?format=&from=&limit=`: the finished runs from run `from`, in
-/// run order; `csv` is `runs.csv` (the whole sweep's, byte for byte, once it is done).
+/// run order; `csv` is `runs.csv` and `parquet` `runs.parquet` (the whole sweep's, byte for
+/// byte, once it is done).
 pub async fn get_sweep_runs(
+    State(state): State<AppState>,
     PathSweep(sweep): PathSweep,
     ApiQuery(q): ApiQuery<RunsQuery>,
 ) -> Result<Response, ApiError> {
@@ -241,6 +245,22 @@ pub async fn get_sweep_runs(
                     HeaderValue::from_static("text/csv; charset=utf-8"),
                 )],
                 csv,
+            )
+                .into_response())
+        }
+        RunsFormat::Parquet => {
+            // Encoding and compressing every column is CPU work in proportion to the runs.
+            let bytes = super::state::on_solve_pool(&state, move || {
+                crate::sweep::parquet::runs_parquet(sweep.plan(), &records)
+                    .map_err(|e| ApiError::internal(format!("encoding runs.parquet: {e}")))
+            })
+            .await?;
+            Ok((
+                [(
+                    header::CONTENT_TYPE,
+                    HeaderValue::from_static("application/vnd.apache.parquet"),
+                )],
+                bytes,
             )
                 .into_response())
         }

@@ -225,18 +225,70 @@ async fn runs_page_by_from_and_limit() {
         "bad_request",
     )
     .await;
-    assert_error(
-        app.get(&format!("{location}/runs?format=parquet")).await,
+    let m = assert_error(
+        app.get(&format!("{location}/runs?format=xlsx")).await,
         400,
         "bad_request",
     )
     .await;
+    assert!(m.contains("parquet"), "the formats are named: {m}");
     assert_error(
         app.get(&format!("{location}/runs?from=-1")).await,
         400,
         "bad_request",
     )
     .await;
+}
+
+#[tokio::test]
+async fn runs_as_parquet_are_the_clis_runs_parquet_whole_and_paged() {
+    let app = spawn_app().await;
+    let spec = small_spec();
+    let (location, _) = create(&app, &spec).await;
+    wait_for(&app, &location, WAIT, |s| s["state"] == "done").await;
+    let plan = Plan::new(SweepSpec::from_json(&spec.to_string()).unwrap()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let opts = RunOptions {
+        jobs: 1,
+        progress: Progress::Quiet,
+        only: None,
+        write_telemetry: false,
+    };
+    let records = run_sweep(&plan, dir.path(), &opts).unwrap().records;
+    write_outputs(dir.path(), &plan, &records).unwrap();
+    let get = |query: String| {
+        let app = &app;
+        let location = &location;
+        async move {
+            let r = app.get(&format!("{location}/runs?{query}")).await;
+            assert_eq!(r.status().as_u16(), 200);
+            assert_eq!(
+                r.headers()["content-type"].to_str().unwrap(),
+                "application/vnd.apache.parquet"
+            );
+            r.bytes().await.unwrap().to_vec()
+        }
+    };
+    let whole = get("format=parquet".into()).await;
+    assert_eq!(
+        whole,
+        std::fs::read(dir.path().join("runs.parquet")).unwrap(),
+        "the server's runs.parquet is the CLI's"
+    );
+    // A page is the file the writer makes of those runs; the records here carry the
+    // summaries the server drops, which the file never holds.
+    let page = get("format=parquet&from=2&limit=3".into()).await;
+    assert_eq!(
+        page,
+        auvswarm::sweep::parquet::runs_parquet(&plan, &records[2..5]).unwrap()
+    );
+    assert_ne!(page, whole);
+    let beyond = get("format=parquet&from=100".into()).await;
+    assert_eq!(
+        beyond,
+        auvswarm::sweep::parquet::runs_parquet(&plan, &[]).unwrap()
+    );
+    assert_eq!(&beyond[..4], b"PAR1");
 }
 
 #[tokio::test]
