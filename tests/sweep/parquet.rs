@@ -289,7 +289,7 @@ fn the_paper_runs_carry_their_reconfigurations_and_per_follower_settling() {
         if long {
             assert!((tree - 14.0).abs() < 1e-9, "run {}: {tree}", r.index);
             let a = assignment.unwrap();
-            assert!((a - 13.0).abs() < 0.1, "run {}: {a}", r.index);
+            assert!((a - 13.0).abs() < 1e-9, "run {}: {a}", r.index);
             assert_eq!(m.max_assignment_cost_m, assignment);
         } else {
             assert!((tree - 19.0).abs() < 1e-9, "run {}: {tree}", r.index);
@@ -309,8 +309,7 @@ fn the_paper_runs_carry_their_reconfigurations_and_per_follower_settling() {
             all.map(|v| v.into_iter().fold(f64::MIN, f64::max))
         );
     }
-    // The long runs' AUV-1 leaves at 20 s and never settles in a final phase: an empty cell,
-    // while a follower that settled has its time.
+    // Each follower's cell in runs.csv is its time, or empty when it never settled.
     let csv = std::fs::read_to_string(dir.path().join("runs.csv")).unwrap();
     let header = cells(csv.lines().next().unwrap());
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
