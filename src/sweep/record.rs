@@ -1,5 +1,6 @@
 //! One finished run of a sweep: its identity, outcome and the metrics a sweep compares,
-//! taken from the engine's summary; and `runs.csv`, one row per run.
+//! taken from the engine's summary; the columns of the runs tables, one row per run, and
+//! `runs.csv` of them (`runs.parquet` is `super::parquet`'s).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;

@@ -45,7 +45,7 @@ fn diverging() -> Plan {
 }
 
 #[test]
-fn runs_csv_is_byte_identical_for_one_and_two_threads() {
+fn runs_csv_and_parquet_are_byte_identical_for_one_and_two_threads() {
     let plan = small();
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let one = run_into(&plan, a.path(), 1);
@@ -54,6 +54,10 @@ fn runs_csv_is_byte_identical_for_one_and_two_threads() {
     let csv_a = std::fs::read(a.path().join("runs.csv")).unwrap();
     let csv_b = std::fs::read(b.path().join("runs.csv")).unwrap();
     assert_eq!(csv_a, csv_b);
+    assert_eq!(
+        std::fs::read(a.path().join("runs.parquet")).unwrap(),
+        std::fs::read(b.path().join("runs.parquet")).unwrap()
+    );
     let text = String::from_utf8(csv_a).unwrap();
     assert_eq!(text.lines().count(), 13);
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();

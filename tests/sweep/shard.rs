@@ -92,7 +92,7 @@ fn shards_come_from_the_flag_slurm_or_an_indexed_job() {
 }
 
 #[test]
-fn three_shards_merge_to_the_unsharded_runs_csv_byte_for_byte() {
+fn three_shards_merge_to_the_unsharded_runs_csv_and_parquet_byte_for_byte() {
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole");
     sweep_run(&whole, &[], &[]);
@@ -143,6 +143,10 @@ fn three_shards_merge_to_the_unsharded_runs_csv_byte_for_byte() {
     assert_eq!(
         std::fs::read(merged.join("runs.csv")).unwrap(),
         std::fs::read(whole.join("runs.csv")).unwrap()
+    );
+    assert_eq!(
+        std::fs::read(merged.join("runs.parquet")).unwrap(),
+        std::fs::read(whole.join("runs.parquet")).unwrap()
     );
     assert_eq!(
         std::fs::read(merged.join("report.md")).unwrap(),
