@@ -1211,15 +1211,17 @@ paths:
       description: |
         The runs finished so far with index `from` or more, in run order, at most `limit`
         of them; `next` is where the next page starts. `format=csv` is the CLI's `runs.csv`
-        (header and those rows): once the sweep is done and without `from` or `limit`, the same
-        bytes as `auvswarm sweep run` writes for the same spec. Bad query values are 400.
+        (header and those rows) and `format=parquet` its `runs.parquet` (those rows, typed
+        columns; a swept parameter's column type is decided by the values on the page): once
+        the sweep is done and without `from` or `limit`, the same bytes as `auvswarm sweep run`
+        writes for the same spec. Bad query values are 400.
       tags: [sweeps]
       parameters:
         - name: format
           in: query
           schema:
             type: string
-            enum: [json, csv]
+            enum: [json, csv, parquet]
             default: json
         - name: from
           in: query
@@ -1245,6 +1247,10 @@ paths:
             text/csv:
               schema:
                 type: string
+            application/vnd.apache.parquet:
+              schema:
+                type: string
+                format: binary
         "400":
           $ref: "#/components/responses/Error"
         "401":
@@ -2635,7 +2641,7 @@ components:
       description: The columns of `runs.csv` after `reason` (`docs/sweeps.md`); null where the run has no value.
       type: object
       additionalProperties: false
-      required: [settling_time_s, bound_exits, samples_outside_bound, max_final_error, trigger_ratio, saturated_fraction, observer_rms_velocity, observer_rms_disturbance]
+      required: [settling_time_s, bound_exits, samples_outside_bound, max_final_error, trigger_ratio, saturated_fraction, observer_rms_velocity, observer_rms_disturbance, reconfigurations, final_tree_cost_m, total_assignment_cost_m, max_assignment_cost_m, follower_settling_time_s]
       properties:
         settling_time_s:
           type: [number, "null"]
@@ -2655,6 +2661,26 @@ components:
           type: [number, "null"]
         observer_rms_disturbance:
           type: [number, "null"]
+        reconfigurations:
+          type: integer
+          minimum: 0
+          description: Tree or formation changes after the initial tree.
+        final_tree_cost_m:
+          type: [number, "null"]
+          description: Cost of the communication tree in force at the end, m.
+        total_assignment_cost_m:
+          type: [number, "null"]
+          description: Hungarian assignment cost summed over the formation changes, m; null without one.
+        max_assignment_cost_m:
+          type: [number, "null"]
+          description: Largest assignment cost of one formation change, m; null without one.
+        follower_settling_time_s:
+          type: object
+          description: Each follower's settling time in its final formation phase, s, by follower id (`runs.csv`'s `settling_time_s.fID`); null for a follower that never settled.
+          propertyNames:
+            pattern: "^[0-9]+$"
+          additionalProperties:
+            type: [number, "null"]
     SweepReport:
       description: "`report.json` (`docs/sweeps.md`, The report)."
       type: object
