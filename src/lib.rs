@@ -10,6 +10,7 @@ pub mod api;
 pub mod cli;
 pub mod config;
 pub mod core;
+pub mod figure_style;
 pub mod recording;
 pub mod server;
 pub mod session;

@@ -100,7 +100,7 @@ enum SweepCommand {
     Run {
         /// Sweep spec file (JSON).
         spec: PathBuf,
-        /// Output directory: sweep.json, runs/, runs.csv, timings.csv, report.json, report.md.
+        /// Output directory: sweep.json, runs/, runs.csv, timings.csv, report.json, report.md, figures/.
         #[arg(long)]
         out: PathBuf,
         /// Worker threads, at least 1 (default: every core).

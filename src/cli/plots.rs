@@ -22,6 +22,8 @@ use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use crate::figure_style::{FONT, finite_range, pad};
+
 /// One follower's time series, all Vecs the same length (one entry per recorded sample).
 pub struct FollowerSeries {
     /// Follower id as in the scenario (the paper's 1..5).
@@ -76,26 +78,23 @@ pub struct PlotInput<'a> {
 /// Upper bound on the points drawn for one line; min/max bucketing keeps spikes.
 pub const MAX_POINTS_PER_LINE: usize = 2000;
 
-const FONT: &str = "sans-serif";
 const CHANNEL: [&str; 6] = ["x", "y", "z", "φ", "θ", "ψ"];
 /// Paper-style colours: blue for true values and bounds, red for estimates.
 const TRUE_BLUE: RGBColor = RGBColor(31, 119, 180);
 const EST_RED: RGBColor = RGBColor(214, 39, 40);
 const ERR_GREEN: RGBColor = RGBColor(44, 160, 44);
 const EVENT_GREY: RGBColor = RGBColor(110, 110, 110);
-/// Distinct colours for up to ten followers, then they repeat.
-const PALETTE: [RGBColor; 10] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-];
+/// Distinct colours for up to ten followers, then they repeat (the shared palette).
+const PALETTE: [RGBColor; 10] = {
+    let mut out = [RGBColor(0, 0, 0); 10];
+    let mut k = 0;
+    while k < 10 {
+        let (r, g, b) = crate::figure_style::PALETTE[k];
+        out[k] = RGBColor(r, g, b);
+        k += 1;
+    }
+    out
+};
 /// Time buckets across an event plot's window: one event kept per bucket, so
 /// an event plot costs at most three polyline points per bucket.
 const EVENT_BUCKETS: f64 = 600.0;
@@ -892,23 +891,6 @@ fn window_or_default((w0, w1): (f64, f64)) -> (f64, f64) {
         (w0, w1)
     } else {
         (0.0, 1.0)
-    }
-}
-
-fn finite_range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
-    v.filter(|x| x.is_finite()).fold(None, |acc, x| {
-        Some(acc.map_or((x, x), |(lo, hi): (f64, f64)| (lo.min(x), hi.max(x))))
-    })
-}
-
-/// A 5 % margin around a data range, and a unit-wide range around a constant.
-fn pad(lo: f64, hi: f64) -> (f64, f64) {
-    let d = hi - lo;
-    if d > 1e-12 * hi.abs().max(lo.abs()).max(1e-300) {
-        (lo - 0.05 * d, hi + 0.05 * d)
-    } else {
-        let h = (0.1 * lo.abs()).max(0.5);
-        (lo - h, hi + h)
     }
 }
 

@@ -5,9 +5,11 @@
 //! each run's scenario through the core's validation; `record` is a finished run and
 //! `runs.csv`; `runner` the local thread pool with its atomic, resumable directory;
 //! `stats` and `report` the per-group statistics and paired comparisons; `shard` one
-//! machine's share of a sweep and the merge of the shards. Synchronous like the core; the
-//! command line calls it and it never calls the command line.
+//! machine's share of a sweep and the merge of the shards; `figures` the SVG figures drawn
+//! from the records and the report. Synchronous like the core; the command line calls it and
+//! it never calls the command line.
 
+pub mod figures;
 pub mod plan;
 pub mod record;
 pub mod report;

@@ -351,6 +351,7 @@ pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::
     }
     write_atomic(&dir.join("timings.csv"), timings.as_bytes())?;
     let report = super::report::build(plan, records);
+    super::figures::write(dir, plan, records, &report)?;
     let json = serde_json::to_string_pretty(&report)? + "\n";
     write_atomic(&dir.join("report.json"), json.as_bytes())?;
     write_atomic(
