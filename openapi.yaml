@@ -1295,6 +1295,63 @@ paths:
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
+  /v1/sweeps/{id}/figures:
+    parameters:
+      - $ref: "#/components/parameters/SweepId"
+    get:
+      operationId: list_sweep_figures
+      summary: The sweep's figures
+      description: |
+        The figures the sweep has, by name, with their URLs: the box plots of every metric per
+        controller, every metric against each swept parameter, and the success-rate heat map of
+        a grid of two parameters (`docs/sweeps.md`, Figures). The list follows from the spec, so
+        it is the same from the moment the sweep is accepted; each figure is drawn from the
+        runs finished so far (`done` of `total`) and is final once the sweep is done.
+      tags: [sweeps]
+      responses:
+        "200":
+          description: The figures.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepFiguresResponse"
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
+  /v1/sweeps/{id}/figures/{name}:
+    parameters:
+      - $ref: "#/components/parameters/SweepId"
+      - name: name
+        in: path
+        required: true
+        description: A figure's name from `GET /v1/sweeps/{id}/figures` (`boxplots.svg`); any other is 404 `not_found`.
+        schema:
+          type: string
+    get:
+      operationId: get_sweep_figure
+      summary: One figure (SVG)
+      description: |
+        The figure as SVG, drawn from the runs finished so far; once the sweep is done, the
+        same bytes as `auvswarm sweep run` writes to `figures/NAME` for the same spec.
+      tags: [sweeps]
+      responses:
+        "200":
+          description: The figure.
+          content:
+            image/svg+xml:
+              schema:
+                type: string
+        "401":
+          $ref: "#/components/responses/Error"
+        "404":
+          $ref: "#/components/responses/Error"
+        "503":
+          $ref: "#/components/responses/Error"
+        default:
+          $ref: "#/components/responses/Error"
   # --- sweeps (end) ---
 components:
   securitySchemes:
@@ -2579,6 +2636,36 @@ components:
           type: [number, "null"]
           minimum: 0
           description: Estimated wall time left, s (elapsed / done × remaining); null unless running with a run done.
+    SweepFiguresResponse:
+      type: object
+      additionalProperties: false
+      required: [figures, done, total]
+      properties:
+        figures:
+          type: array
+          items:
+            $ref: "#/components/schemas/SweepFigure"
+        done:
+          type: integer
+          minimum: 0
+          description: Runs finished so far, the runs the figures are drawn from.
+        total:
+          type: integer
+          minimum: 0
+          description: Runs in the sweep; the figures are final once `done` equals it.
+    SweepFigure:
+      type: object
+      additionalProperties: false
+      required: [name, title, url]
+      properties:
+        name:
+          type: string
+          description: File name, as under `figures/` of a `sweep run` directory.
+        title:
+          type: string
+        url:
+          type: string
+          description: Where to get the figure (`image/svg+xml`).
     SweepRunsResponse:
       type: object
       additionalProperties: false

@@ -184,7 +184,12 @@ pub async fn path_uuid<S: Send + Sync>(
     let Path(raw) = Path::<String>::from_request_parts(parts, state)
         .await
         .map_err(|e| ApiError::new(ErrorCode::BadRequest, e.body_text()))?;
-    Uuid::parse_str(&raw).map_err(|_| {
+    parse_uuid(&raw, kind, not_found)
+}
+
+/// A path segment as the id of a `kind`; anything but a UUID names none (`not_found`).
+pub fn parse_uuid(raw: &str, kind: &str, not_found: ErrorCode) -> Result<Uuid, ApiError> {
+    Uuid::parse_str(raw).map_err(|_| {
         let shown: String = raw.chars().take(64).collect();
         ApiError::new(
             not_found,

@@ -272,6 +272,20 @@ fn table() -> Vec<Route> {
             Default,
             sweeps::get_sweep_report,
         ),
+        route(
+            Method::GET,
+            "/v1/sweeps/{id}/figures",
+            Token,
+            Default,
+            sweeps::list_sweep_figures,
+        ),
+        route(
+            Method::GET,
+            "/v1/sweeps/{id}/figures/{name}",
+            Token,
+            Default,
+            sweeps::get_sweep_figure,
+        ),
         // Static and public: the page carries no data, and it sends the token itself
         // (from its own `?token=`) on every API call it makes.
         route(Method::GET, "/", Public, Default, dashboard::index),

@@ -1,12 +1,12 @@
 //! The sweep routes: submit a sweep spec, list and inspect sweeps, page through their runs
-//! (JSON, or the CLI's `runs.csv`), read the report, cancel. The spec is decoded here and
+//! (JSON, or the CLI's `runs.csv`), read the report and the figures, cancel. The spec is decoded here and
 //! handed to `crate::sweep` (expansion, validation) and the sweep registry (limits, the
 //! pool); nothing about sweeps is decided in this module.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use axum::extract::{FromRequestParts, State};
+use axum::extract::{FromRequestParts, Path, State};
 use axum::http::request::Parts;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -69,6 +69,28 @@ pub struct SweepRunsResponse {
     /// Runs finished so far.
     pub done: u64,
     /// Runs in the sweep.
+    pub total: u64,
+}
+
+/// One figure of a sweep.
+#[derive(Debug, Serialize)]
+pub struct FigureEntry {
+    /// File name, as under `figures/` of `sweep run`'s directory.
+    pub name: String,
+    /// What it shows.
+    pub title: String,
+    /// Where to get it (`image/svg+xml`).
+    pub url: String,
+}
+
+/// A sweep's figures.
+#[derive(Debug, Serialize)]
+pub struct SweepFiguresResponse {
+    /// Every figure the sweep has, in a fixed order.
+    pub figures: Vec<FigureEntry>,
+    /// Runs the figures are drawn from (those finished so far).
+    pub done: u64,
+    /// Runs in the sweep: the figures are final once `done` equals it.
     pub total: u64,
 }
 
@@ -145,6 +167,29 @@ impl FromRequestParts<AppState> for PathSweep {
             .get(id)
             .map(PathSweep)
             .ok_or_else(|| ApiError::new(ErrorCode::NotFound, format!("no sweep {id}")))
+    }
+}
+
+/// The sweep and the figure name of `/v1/sweeps/{id}/figures/{name}` (404 `not_found` for
+/// an unknown sweep).
+pub struct PathSweepFigure(pub Arc<Sweep>, pub String);
+
+impl FromRequestParts<AppState> for PathSweepFigure {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(
+        parts: &mut Parts,
+        state: &AppState,
+    ) -> Result<Self, Self::Rejection> {
+        let Path((raw, name)) = Path::<(String, String)>::from_request_parts(parts, state)
+            .await
+            .map_err(|e| ApiError::new(ErrorCode::BadRequest, e.body_text()))?;
+        let id = crate::api::extract::parse_uuid(&raw, "sweep", ErrorCode::NotFound)?;
+        let sweep = state
+            .sweeps()
+            .get(id)
+            .ok_or_else(|| ApiError::new(ErrorCode::NotFound, format!("no sweep {id}")))?;
+        Ok(PathSweepFigure(sweep, name))
     }
 }
 
@@ -285,4 +330,54 @@ pub async fn get_sweep_report(
         )
             .into_response(),
     })
+}
+
+/// `GET /v1/sweeps/{id}/figures`: the names and URLs of the sweep's figures (known from its
+/// spec, so listed from the start), and the runs they are drawn from.
+pub async fn list_sweep_figures(PathSweep(sweep): PathSweep) -> ApiJson<SweepFiguresResponse> {
+    let base = sweep_location(sweep.id());
+    let info = sweep.info();
+    ApiJson(SweepFiguresResponse {
+        figures: sweep
+            .figure_list()
+            .into_iter()
+            .map(|f| FigureEntry {
+                url: format!("{base}/figures/{}", f.name),
+                name: f.name,
+                title: f.title,
+            })
+            .collect(),
+        done: info.runs.done,
+        total: info.runs.total,
+    })
+}
+
+/// `GET /v1/sweeps/{id}/figures/{name}`: the figure's SVG over the runs finished so far; once
+/// the sweep is done, the bytes `sweep run` writes to `figures/NAME`.
+pub async fn get_sweep_figure(
+    State(state): State<AppState>,
+    PathSweepFigure(sweep, name): PathSweepFigure,
+) -> Result<Response, ApiError> {
+    let svg = super::state::on_solve_pool(&state, move || {
+        sweep.figure(&name).ok_or_else(|| {
+            let names: Vec<String> = sweep.figure_list().into_iter().map(|f| f.name).collect();
+            let shown: String = name.chars().take(64).collect();
+            ApiError::new(
+                ErrorCode::NotFound,
+                format!(
+                    "no figure {shown:?} in this sweep; its figures are {}",
+                    names.join(", ")
+                ),
+            )
+        })
+    })
+    .await?;
+    Ok((
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("image/svg+xml"),
+        )],
+        svg,
+    )
+        .into_response())
 }

@@ -14,6 +14,7 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use uuid::Uuid;
 
+use crate::sweep::figures::{self, FigureSpec};
 use crate::sweep::record::RunRecord;
 use crate::sweep::report::{self, Report};
 use crate::sweep::runner;
@@ -185,6 +186,8 @@ pub struct Sweep {
     records: Mutex<BTreeMap<u64, RunRecord>>,
     /// The report, once every run is done (it cannot change after).
     report: OnceLock<Arc<Report>>,
+    /// Every figure's SVG by name, once every run is done.
+    figures: OnceLock<Arc<BTreeMap<String, String>>>,
 }
 
 impl std::fmt::Debug for Sweep {
@@ -285,6 +288,46 @@ impl Sweep {
             let _ = self.report.set(built.clone());
         }
         built
+    }
+
+    /// The figures this sweep has ([`figures::catalogue`]): known from its spec, before any
+    /// run finishes.
+    pub fn figure_list(&self) -> Vec<FigureSpec> {
+        figures::catalogue(&self.plan)
+    }
+
+    /// The SVG of the figure called `name`, drawn from the runs finished so far (from all of
+    /// them once done, and then drawn once); `None` for a name the sweep has no figure of.
+    pub fn figure(&self, name: &str) -> Option<String> {
+        if let Some(all) = self.figures.get() {
+            return all.get(name).cloned();
+        }
+        let list = self.figure_list();
+        let wanted = list.iter().find(|f| f.name == name)?;
+        let complete = self.state() == SweepState::Done;
+        let records: Vec<RunRecord> = self
+            .records
+            .lock()
+            .expect("sweep records")
+            .values()
+            .cloned()
+            .collect();
+        let report = self.report();
+        if !complete {
+            return Some(figures::render(&self.plan, &records, &report, wanted));
+        }
+        let all: BTreeMap<String, String> = list
+            .iter()
+            .map(|f| {
+                (
+                    f.name.clone(),
+                    figures::render(&self.plan, &records, &report, f),
+                )
+            })
+            .collect();
+        let svg = all.get(name).cloned();
+        let _ = self.figures.set(Arc::new(all));
+        svg
     }
 
     /// Marks the sweep cancelled (if still queued or running): no run starts after this,
@@ -505,6 +548,7 @@ impl SweepManager {
             }),
             records: Mutex::new(BTreeMap::new()),
             report: OnceLock::new(),
+            figures: OnceLock::new(),
             plan,
         });
         {

@@ -19,5 +19,6 @@ mod sessions;
 mod shutdown;
 mod stream;
 mod swarm;
+mod sweep_figures;
 mod sweeps;
 mod truth;
