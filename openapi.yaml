@@ -918,7 +918,9 @@ paths:
     get:
       operationId: dashboard_asset
       summary: A dashboard asset
-      description: One of the dashboard's own scripts or styles. Never requires a token.
+      description: |
+        One of the dashboard's own scripts or styles, or one of the sweep studies shipped in
+        `api/sweeps/` (the Sweeps view starts them). Never requires a token.
       tags: [dashboard]
       security: []
       parameters:
@@ -928,10 +930,10 @@ paths:
           description: The file name; any other is 404 `not_found`.
           schema:
             type: string
-            enum: [app.js, api.js, view3d.js, plots.js, style.css]
+            enum: [app.js, api.js, view3d.js, plots.js, style.css, sweeps.js, small.json, paper-seeds.json, integration.json]
       responses:
         "200":
-          description: The file, as `text/javascript` or `text/css`.
+          description: The file, as `text/javascript`, `text/css` or `application/json`.
           headers:
             Cache-Control:
               $ref: "#/components/headers/AssetCacheControl"
@@ -944,6 +946,9 @@ paths:
             text/css:
               schema:
                 type: string
+            application/json:
+              schema:
+                $ref: "#/components/schemas/SweepSpec"
         "304":
           description: Not modified (`If-None-Match` held the current ETag).
         "404":

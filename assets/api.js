@@ -52,6 +52,30 @@ export async function request(method, path, body) {
   return json;
 }
 
+/** `GET` of a non-JSON body (an SVG figure) with the token; the error envelope decoded. */
+export async function requestText(path) {
+  const headers = {};
+  if (token) headers.Authorization = `Bearer ${token}`;
+  let response;
+  try {
+    response = await fetch(url(path), { headers });
+  } catch (e) {
+    throw new ApiError(0, 'network', `GET ${path}: ${e.message}`);
+  }
+  const text = await response.text();
+  if (!response.ok) {
+    let err = null;
+    try {
+      err = JSON.parse(text).error;
+    } catch {
+      err = null;
+    }
+    if (err && typeof err.code === 'string') throw new ApiError(response.status, err.code, err.message);
+    throw new ApiError(response.status, 'http_' + response.status, `GET ${path}: ${text.slice(0, 200)}`);
+  }
+  return text;
+}
+
 /** The stream's URL for a session, with `?token=`: browsers cannot set headers on a socket. */
 export function streamUrl(id, rateHz) {
   const u = new URL(url(`v1/sessions/${encodeURIComponent(id)}/stream`));

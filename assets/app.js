@@ -1,10 +1,11 @@
 // The dashboard: session creation and control over REST, the live view over the session
-// stream (api/websocket.md). `window.__auvswarm` mirrors what the page shows, so tests and
+// stream (api/websocket.md); the Sweeps view is sweeps.js. `window.__auvswarm` mirrors what the page shows, so tests and
 // people at the console can read it without scraping the DOM.
 
 import { ApiError, request, streamUrl } from './api.js';
 import { createView, vehicleColor } from './view3d.js';
 import { Plots } from './plots.js';
+import { initSweeps } from './sweeps.js';
 
 const $ = (id) => document.getElementById(id);
 const RATE_HZ = 20;
@@ -498,6 +499,7 @@ setInterval(() => {
 }, TELEMETRY_POLL_MS);
 
 renderTree();
+initSweeps(showError);
 Promise.all([loadPresets(), loadSessions()])
   .then(() => { document.body.dataset.ready = 'true'; })
   .catch(showError);

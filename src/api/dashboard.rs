@@ -24,6 +24,7 @@ pub struct Asset {
 const HTML: &str = "text/html; charset=utf-8";
 const JS: &str = "text/javascript; charset=utf-8";
 const CSS: &str = "text/css; charset=utf-8";
+const JSON: &str = "application/json";
 
 macro_rules! embed {
     ($dir:literal, $name:literal, $type:expr) => {
@@ -38,13 +39,19 @@ macro_rules! embed {
 /// The page served at `/`.
 pub static INDEX: Asset = embed!("assets", "index.html", HTML);
 
-/// The dashboard's own modules and styles, served at `/assets/{name}`.
+/// The dashboard's own modules and styles, and the sweep studies of `api/sweeps/`, served at
+/// `/assets/{name}`.
 pub static ASSETS: &[Asset] = &[
     embed!("assets", "app.js", JS),
     embed!("assets", "api.js", JS),
     embed!("assets", "view3d.js", JS),
     embed!("assets", "plots.js", JS),
     embed!("assets", "style.css", CSS),
+    embed!("assets", "sweeps.js", JS),
+    // The shipped studies, for the Sweeps view's "start one of them".
+    embed!("api/sweeps", "small.json", JSON),
+    embed!("api/sweeps", "paper-seeds.json", JSON),
+    embed!("api/sweeps", "integration.json", JSON),
 ];
 
 /// The vendored libraries (see `assets/vendor/README.md`), served at `/assets/vendor/{name}`.

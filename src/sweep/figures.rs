@@ -653,6 +653,26 @@ pub fn num(x: f64) -> String {
     }
 }
 
+/// A tick's label with as many decimals as the tick step needs, so neighbouring ticks never
+/// print alike (11.002 and 11.004, not 11 and 11).
+fn tick_label(t: f64, step: f64) -> String {
+    let decimals = -step.log10().floor();
+    if !(0.0..=6.0).contains(&decimals) && decimals > 0.0 || t.abs() >= 1e7 {
+        return num(t);
+    }
+    let decimals = decimals.max(0.0) as usize;
+    let s = format!("{t:.decimals$}");
+    // No "-0" for a tick at zero reached from below.
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        s.trim_start_matches('-').to_owned()
+    } else {
+        s
+    }
+}
+
 /// Text with `& < > "` escaped, for an element or an attribute.
 fn escape(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
@@ -696,20 +716,29 @@ impl Axis {
         self.px.0 + t * (self.px.1 - self.px.0)
     }
 
-    /// Round ticks (1, 2 or 5 × 10ⁿ apart), about five across the range.
-    fn ticks(&self) -> Vec<f64> {
-        let (lo, hi) = self.data;
-        let span = hi - lo;
+    /// The distance between round ticks (1, 2 or 5 × 10ⁿ), about five across the range; 0
+    /// for an empty range.
+    fn step(&self) -> f64 {
+        let span = self.data.1 - self.data.0;
         if !(span.is_finite() && span > 0.0) {
-            return vec![];
+            return 0.0;
         }
         let raw = span / 5.0;
         let base = 10f64.powf(raw.log10().floor());
-        let step = [1.0, 2.0, 5.0, 10.0]
+        [1.0, 2.0, 5.0, 10.0]
             .iter()
             .map(|m| m * base)
             .find(|s| *s >= raw)
-            .unwrap_or(10.0 * base);
+            .unwrap_or(10.0 * base)
+    }
+
+    /// The round ticks inside the range.
+    fn ticks(&self) -> Vec<f64> {
+        let (lo, hi) = self.data;
+        let step = self.step();
+        if step <= 0.0 {
+            return vec![];
+        }
         let first = (lo / step).ceil() as i64;
         let last = (hi / step).floor() as i64;
         (first..=last.min(first + 20))
@@ -852,18 +881,34 @@ impl Svg {
     }
 
     fn y_axis(&mut self, p: &Panel, y: &Axis) {
+        let step = y.step();
         for t in y.ticks() {
             let py = y.at(t);
             self.line(p.left() - 4.0, py, p.right(), py, "#e3e3e3", 0.8);
-            self.text(p.left() - 6.0, py + 4.0, 10.0, "end", "#333", &num(t));
+            self.text(
+                p.left() - 6.0,
+                py + 4.0,
+                10.0,
+                "end",
+                "#333",
+                &tick_label(t, step),
+            );
         }
     }
 
     fn x_axis(&mut self, p: &Panel, x: &Axis) {
+        let step = x.step();
         for t in x.ticks() {
             let pxv = x.at(t);
             self.line(pxv, p.top(), pxv, p.bottom() + 4.0, "#e3e3e3", 0.8);
-            self.text(pxv, p.bottom() + 16.0, 10.0, "middle", "#333", &num(t));
+            self.text(
+                pxv,
+                p.bottom() + 16.0,
+                10.0,
+                "middle",
+                "#333",
+                &tick_label(t, step),
+            );
         }
     }
 
@@ -991,6 +1036,9 @@ mod tests {
         assert_eq!(num(20.0), "20");
         assert_eq!(num(0.012345), "0.01235");
         assert_eq!(num(1234567.0), "1.235e6");
+        assert_eq!(tick_label(11.002, 0.002), "11.002");
+        assert_eq!(tick_label(-0.0000001, 0.5), "0.0");
+        assert_eq!(tick_label(4000.0, 2000.0), "4000");
         assert_eq!(escape("a < b & \"c\""), "a &lt; b &amp; &quot;c&quot;");
         assert_eq!(slug("/followers/2/rho0"), "followers-2-rho0");
         assert_eq!(sequential(0.0).0, "#fde725");

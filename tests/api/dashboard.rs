@@ -113,6 +113,7 @@ async fn the_page_and_everything_it_loads_is_served_with_its_type() {
         "/assets/view3d.js",
         "/assets/plots.js",
         "/assets/style.css",
+        "/assets/sweeps.js",
         "/assets/vendor/three.module.min.js",
         "/assets/vendor/OrbitControls.js",
         "/assets/vendor/uPlot.iife.min.js",
@@ -262,4 +263,32 @@ fn the_printed_url_is_one_a_local_browser_can_open() {
         dashboard_url("[::]:80".parse().unwrap()),
         "http://[::1]:80/"
     );
+}
+
+#[tokio::test]
+async fn every_shipped_sweep_study_is_served_and_offered_by_the_sweeps_view() {
+    let app = spawn_app().await;
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/api/sweeps");
+    let view =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/sweeps.js")).unwrap();
+    let mut studies = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("json") {
+            continue;
+        }
+        studies += 1;
+        let name = path.file_name().unwrap().to_str().unwrap().to_owned();
+        let r = app.get(&format!("/assets/{name}")).await;
+        assert_eq!(r.status(), 200, "{name}");
+        assert_eq!(content_type(&r), "application/json", "{name}");
+        let body = r.bytes().await.unwrap();
+        assert!(body == std::fs::read(&path).unwrap(), "{name} differs");
+        let stem = name.trim_end_matches(".json");
+        assert!(
+            view.contains(&format!("'{stem}'")),
+            "sweeps.js does not offer {stem}"
+        );
+    }
+    assert!(studies >= 3, "{studies} studies");
 }

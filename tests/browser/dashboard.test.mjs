@@ -2,7 +2,10 @@
 // token, so the page's `?token=` path is exercised), headless Chromium driven by
 // playwright-core. The page creates the paper session at 20x real time, waits for its
 // scheduled 20 s reconfiguration, then a click on "Comm loss" must change the tree view
-// and the event log. Leaves a screenshot in target/browser/dashboard.png.
+// and the event log. Then the Sweeps view: the shipped `small` study, cut to eight 3 s runs,
+// started from the view, must show its progress, its report's success table and comparisons
+// and its figures inline; a long sweep started there must cancel from its row. Leaves
+// screenshots in target/browser/dashboard.png and sweeps.png.
 //
 //   node dashboard.test.mjs            (AUVSWARM_BIN overrides the binary)
 
@@ -18,12 +21,13 @@ import { chromium } from 'playwright-core';
 
 const ROOT = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
 const SCREENSHOT = join(ROOT, 'target', 'browser', 'dashboard.png');
+const SWEEPS_SCREENSHOT = join(ROOT, 'target', 'browser', 'sweeps.png');
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 const CHROMIUM_FLAGS = [
   '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
   '--disable-background-networking', '--disable-component-update', '--disable-sync',
 ];
-const OVERALL_MS = 180_000;
+const OVERALL_MS = 300_000;
 // The 20 s reconfiguration arrives after ~1 s of wall time on an idle machine; the waits
 // below leave room for a loaded one, where a debug build falls behind real time.
 const SPEED = 20;
@@ -214,6 +218,78 @@ async function main() {
     }));
     if (!shown.message) throw new Error(`banner without a message: ${JSON.stringify(shown)}`);
     log('error banner', JSON.stringify(shown));
+    await page.click('[data-testid=error] button');
+    // That 409 was asked for; from here on, nothing may fail on the page.
+    pageErrors.length = 0;
+
+    // The Sweeps view: the shipped small study, loaded into the editor and cut down.
+    await page.click('[data-testid=tab-sweeps]');
+    await page.selectOption('[data-testid=study]', 'small');
+    await page.click('[data-testid=study-load]');
+    const text = await waitFor('the small study in the editor', 10_000, async () => {
+      const v = await page.inputValue('[data-testid=sweep-spec]');
+      return v.includes('"small"') ? v : null;
+    });
+    const small = JSON.parse(text);
+    small.seeds = { from: 1, count: 2 };
+    small.parameters[0] = { pointer: '/duration_s', values: [3] };
+    await page.fill('[data-testid=sweep-spec]', JSON.stringify(small, null, 2));
+    await page.click('[data-testid=sweep-create]');
+    const id = await waitFor('the new sweep selected', 10_000, () =>
+      page.evaluate(() => window.__auvswarm.sweeps.selected));
+    const rowOf = (sid) => page.evaluate((x) => {
+      const row = document.querySelector(`[data-testid=sweep-row][data-id="${x}"]`);
+      return row ? { state: row.dataset.state, progress: row.querySelector('[data-testid=sweep-progress]').textContent } : null;
+    }, sid);
+    const seen = new Set();
+    const done = await waitFor('the sweep to finish in its row', 120_000, async () => {
+      const r = await rowOf(id);
+      if (r) seen.add(`${r.state} ${r.progress}`);
+      return r && r.state === 'done' ? r : null;
+    });
+    log('sweep', id, 'rows seen:', [...seen].join('; '));
+    if (done.progress !== '8 / 0 / 8') throw new Error(`progress ${done.progress}, expected 8 / 0 / 8`);
+    const table = await waitFor('the success table of 4 groups and 2 comparisons', 15_000, () => page.evaluate(() => {
+      const groups = [...document.querySelectorAll('[data-testid=sweep-group]')].map((tr) => tr.textContent);
+      const comps = document.querySelectorAll('[data-testid=sweep-comparison]').length;
+      return groups.length === 4 && comps === 2 && window.__auvswarm.sweeps.reportDone === 8 ? groups : null;
+    }));
+    for (const g of table) {
+      if (!g.includes('/current/mu') || !/\d\.\d{3} \[\d\.\d{3}, \d\.\d{3}\]/.test(g)) {
+        throw new Error(`a group row without its parameters or Wilson interval: ${g}`);
+      }
+    }
+    const figures = await waitFor('the figures inline', 30_000, () => page.evaluate(() => {
+      const figs = [...document.querySelectorAll('[data-testid=sweep-figure]')];
+      const drawn = figs.filter((f) => f.querySelector('svg text'));
+      return figs.length === 4 && drawn.length === 4 && window.__auvswarm.sweeps.figuresDone === 8
+        ? figs.map((f) => f.dataset.name) : null;
+    }));
+    log('figures', figures.join(', '));
+    if (!figures.includes('success-heatmap.svg')) throw new Error(`no heat map in ${figures}`);
+    mkdirSync(dirname(SWEEPS_SCREENSHOT), { recursive: true });
+    await page.screenshot({ path: SWEEPS_SCREENSHOT, fullPage: true });
+    log('screenshot', SWEEPS_SCREENSHOT);
+
+    // A long sweep, cancelled from its row.
+    await page.fill('[data-testid=sweep-spec]', JSON.stringify({
+      name: 'long', base: { preset: 'paper' }, seeds: { from: 1, count: 50 },
+    }));
+    await page.click('[data-testid=sweep-create]');
+    const longId = await waitFor('the long sweep selected', 10_000, () =>
+      page.evaluate((first) => {
+        const sel = window.__auvswarm.sweeps.selected;
+        return sel && sel !== first ? sel : null;
+      }, id));
+    await page.click(`[data-testid=sweep-row][data-id="${longId}"] [data-testid=sweep-cancel]`);
+    const cancelled = await waitFor('the long sweep cancelled', 15_000, async () => {
+      const r = await rowOf(longId);
+      return r && r.state === 'cancelled' ? r : null;
+    });
+    log('long sweep', cancelled.state, cancelled.progress);
+    const late = await page.evaluate(() => window.__auvswarm.lastError);
+    if (late && late.code !== 'conflict') throw new Error(`the page shows an error: ${JSON.stringify(late)}`);
+    if (pageErrors.length) throw new Error(`errors on the page:\n${pageErrors.join('\n')}`);
     log('ok');
   } catch (e) {
     if (context) {
