@@ -592,7 +592,7 @@ fn heat_map(plan: &Plan, report: &Report, figure: &FigureSpec) -> String {
     svg.finish()
 }
 
-/// A success rate's cell colour (light yellow at 0 to dark blue at 1, viridis-like, so the
+/// A success rate's cell colour (light yellow at 0 to dark violet at 1, viridis-like, so the
 /// order survives grey-scale printing) and the ink that reads on it.
 fn sequential(rate: f64) -> (String, &'static str) {
     const STOPS: [(f64, f64, f64); 5] = [
