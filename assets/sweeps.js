@@ -19,7 +19,8 @@ const V = {
   reportDone: -1, // the runs done when that report was fetched
   figures: [], // names of the figures shown
   figuresDone: -1, // the runs done when they were fetched
-  figuresAt: 0, // when, ms
+  figuresAt: 0, // when they arrived, ms
+  figuresCost: 0, // how long they took, ms
   polls: 0,
 };
 
@@ -170,10 +171,15 @@ async function refreshSelected(showError) {
       V.reportDone = s.runs.done;
       renderReport(report);
     }
-    const due = Date.now() - V.figuresAt >= FIGURE_REFRESH_MS || finished(s);
+    // A large sweep's figures take seconds to draw: wait four times as long as the last
+    // drawing took, so the view never keeps the server's solve pool busy.
+    const pause = Math.max(FIGURE_REFRESH_MS, 4 * V.figuresCost);
+    const due = Date.now() - V.figuresAt >= pause || finished(s);
     if (V.figuresDone !== s.runs.done && due) {
-      V.figuresAt = Date.now();
+      const started = Date.now();
       await loadFigures(id);
+      V.figuresAt = Date.now();
+      V.figuresCost = V.figuresAt - started;
       V.figuresDone = s.runs.done;
     }
   } catch (e) {
@@ -188,6 +194,7 @@ async function select(id, showError) {
   V.figures = [];
   V.figuresDone = -1;
   V.figuresAt = 0;
+  V.figuresCost = 0;
   $('sweep-detail').hidden = false;
   $('sweep-groups').replaceChildren();
   $('sweep-comparisons').replaceChildren();
