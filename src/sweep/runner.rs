@@ -337,7 +337,7 @@ pub fn run_sweep(plan: &Plan, dir: &Path, opts: &RunOptions) -> anyhow::Result<R
 
 /// Writes `runs.csv` and `runs.parquet` (one row per record, in run order), `timings.csv`
 /// (each run's wall time, kept apart so the runs tables are the same on any machine and any
-/// number of threads), `report.json` and `report.md`.
+/// number of threads), `report.json`, `report.md` and the figures in `figures/`.
 pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::Result<()> {
     let csv = super::record::runs_csv(plan, records);
     write_atomic(&dir.join("runs.csv"), csv.as_bytes())?;
@@ -354,6 +354,7 @@ pub fn write_outputs(dir: &Path, plan: &Plan, records: &[RunRecord]) -> anyhow::
     }
     write_atomic(&dir.join("timings.csv"), timings.as_bytes())?;
     let report = super::report::build(plan, records);
+    super::figures::write(dir, plan, records, &report)?;
     let json = serde_json::to_string_pretty(&report)? + "\n";
     write_atomic(&dir.join("report.json"), json.as_bytes())?;
     write_atomic(
