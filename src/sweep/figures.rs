@@ -790,7 +790,14 @@ impl Svg {
     ) -> Svg {
         let columns = panels.clamp(1, COLUMNS);
         let rows = panels.max(1).div_ceil(COLUMNS);
-        let width = PANEL_W * columns as f64;
+        let name = plan.spec().name.as_deref().unwrap_or("sweep");
+        let heading = format!("{name} — {}", figure.title);
+        // Wide enough for the heading and subtitle too (long pointers name the parameters),
+        // at about 0.56 em per character.
+        let text_width = (heading.chars().count() as f64 * 18.0 * 0.56)
+            .max(subtitle.chars().count() as f64 * 11.0 * 0.56)
+            + 24.0;
+        let width = (PANEL_W * columns as f64).max(text_width.ceil());
         let height = HEADER + PANEL_H * rows as f64;
         let mut out = String::new();
         let _ = write!(
@@ -799,7 +806,6 @@ impl Svg {
             w = px(width),
             h = px(height)
         );
-        let name = plan.spec().name.as_deref().unwrap_or("sweep");
         let _ = writeln!(
             out,
             "<title>{}</title>",
@@ -810,14 +816,7 @@ impl Svg {
             "<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>"
         );
         let mut svg = Svg { out };
-        svg.text(
-            12.0,
-            24.0,
-            18.0,
-            "start",
-            "#111",
-            &format!("{name} — {}", figure.title),
-        );
+        svg.text(12.0, 24.0, 18.0, "start", "#111", &heading);
         svg.text(12.0, 44.0, 11.0, "start", "#444", subtitle);
         let mut x = 12.0;
         for (c, label) in legend.iter().enumerate() {
