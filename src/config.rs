@@ -24,6 +24,9 @@ pub const DEFAULT_WS_MAX_MESSAGE_BYTES: usize = 64 << 10;
 /// Default bound on writing one frame to a WebSocket client, seconds; a client that does
 /// not read for that long is disconnected.
 pub const DEFAULT_WS_WRITE_TIMEOUT_SECS: f64 = 10.0;
+/// Default bound on a telemetry download's client reading nothing, seconds; past it the
+/// download is abandoned and its connection dropped.
+pub const DEFAULT_DOWNLOAD_WRITE_TIMEOUT_SECS: f64 = 10.0;
 /// Default number of large algorithm solves that may run at once (one per core here).
 pub const DEFAULT_MAX_CONCURRENT_SOLVES: usize = 2;
 /// Default time budget of one HTTP request, seconds.
@@ -87,6 +90,12 @@ pub struct Config {
     /// Bound on writing one frame to a WebSocket client, seconds; past it the client is dropped.
     #[arg(long, env = "AUVSWARM_WS_WRITE_TIMEOUT_SECS", default_value_t = DEFAULT_WS_WRITE_TIMEOUT_SECS)]
     pub ws_write_timeout_secs: f64,
+
+    /// Bound on a download's client reading nothing, seconds: past it a telemetry download is
+    /// abandoned and its connection dropped (any HTTP write stalled for this long, or for the
+    /// WebSocket bound if longer, drops its connection).
+    #[arg(long, env = "AUVSWARM_DOWNLOAD_WRITE_TIMEOUT_SECS", default_value_t = DEFAULT_DOWNLOAD_WRITE_TIMEOUT_SECS)]
+    pub download_write_timeout_secs: f64,
 
     /// Large algorithm solves allowed to run at once; others wait (within the request timeout).
     #[arg(long, env = "AUVSWARM_MAX_CONCURRENT_SOLVES", default_value_t = DEFAULT_MAX_CONCURRENT_SOLVES)]
@@ -160,6 +169,7 @@ impl Default for Config {
             max_subscribers: SessionLimits::default().max_subscribers,
             ws_max_message_bytes: DEFAULT_WS_MAX_MESSAGE_BYTES,
             ws_write_timeout_secs: DEFAULT_WS_WRITE_TIMEOUT_SECS,
+            download_write_timeout_secs: DEFAULT_DOWNLOAD_WRITE_TIMEOUT_SECS,
             max_concurrent_solves: DEFAULT_MAX_CONCURRENT_SOLVES,
             request_timeout_secs: DEFAULT_REQUEST_TIMEOUT_SECS,
             drain_secs: DEFAULT_DRAIN_SECS,
@@ -227,6 +237,11 @@ impl Config {
     /// Bound on one WebSocket write (at least 10 ms, so a zero cannot drop every client).
     pub fn ws_write_timeout(&self) -> Duration {
         secs(self.ws_write_timeout_secs).max(Duration::from_millis(10))
+    }
+
+    /// Bound on a download's client reading nothing (at least 10 ms, as the WebSocket one).
+    pub fn download_write_timeout(&self) -> Duration {
+        secs(self.download_write_timeout_secs).max(Duration::from_millis(10))
     }
 }
 

@@ -46,6 +46,15 @@ pub fn write_telemetry_csv<'a>(
     rows: impl Iterator<Item = &'a VehicleState>,
 ) -> std::io::Result<()> {
     writeln!(w, "{}", telemetry_header())?;
+    write_telemetry_csv_rows(w, rows)
+}
+
+/// The rows of [`write_telemetry_csv`] without its header, so a download can send the file
+/// in pieces: the header line, then each piece's rows, is the same bytes.
+pub fn write_telemetry_csv_rows<'a>(
+    w: &mut impl std::io::Write,
+    rows: impl Iterator<Item = &'a VehicleState>,
+) -> std::io::Result<()> {
     let mut line = String::with_capacity(2048);
     let mut digits = ryu::Buffer::new();
     for r in rows {

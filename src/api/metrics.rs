@@ -26,6 +26,16 @@ const LATENCY_BUCKETS: [f64; 14] = [
 /// written to, an event the broadcast overran, a trigger record the session's log dropped.
 pub const LAGGED_KINDS: [&str; 3] = ["state", "events", "triggers"];
 
+/// Why a download ended before its last byte: its client read nothing for the write timeout,
+/// closed the connection, the session dropped rows of the cut before they were sent, or the
+/// session could no longer answer.
+pub const ABANDON_REASONS: [&str; 4] = ["stalled", "disconnected", "evicted", "session"];
+
+#[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct ReasonLabels {
+    reason: &'static str,
+}
+
 #[derive(Debug, Clone, Hash, PartialEq, Eq, EncodeLabelSet)]
 struct RequestLabels {
     method: String,
@@ -62,6 +72,7 @@ pub struct Metrics {
     ws_clients: Gauge,
     frames_sent: Counter,
     lagged: Family<KindLabels, Counter>,
+    downloads_abandoned: Family<ReasonLabels, Counter>,
 }
 
 impl Metrics {
@@ -110,6 +121,15 @@ impl Metrics {
             "Frames WebSocket clients lagged by: state frames skipped while a slow client was written to, events overrun, trigger records dropped",
             lagged.clone(),
         );
+        let downloads_abandoned = Family::<ReasonLabels, Counter>::default();
+        for reason in ABANDON_REASONS {
+            drop(downloads_abandoned.get_or_create(&ReasonLabels { reason }));
+        }
+        registry.register(
+            "auvswarm_downloads_abandoned",
+            "Telemetry downloads ended before their last byte, by reason: the client read nothing for the write timeout (stalled), closed the connection (disconnected), the running session dropped rows of the download before they were sent (evicted), or the session stopped answering (session)",
+            downloads_abandoned.clone(),
+        );
         registry.register_collector(Box::new(at_scrape));
         Metrics {
             registry,
@@ -119,6 +139,16 @@ impl Metrics {
             ws_clients,
             frames_sent,
             lagged,
+            downloads_abandoned,
+        }
+    }
+
+    /// Counts one download abandoned; `reason` is one of [`ABANDON_REASONS`].
+    pub fn download_abandoned(&self, reason: &str) {
+        if let Some(reason) = ABANDON_REASONS.iter().find(|r| **r == reason) {
+            self.downloads_abandoned
+                .get_or_create(&ReasonLabels { reason })
+                .inc();
         }
     }
 

@@ -3,7 +3,7 @@
 //! its own (not the runtime's blocking pool) and runs below the runtime's priority, so that
 //! simulations soak up spare CPU but never delay a request or a socket write.
 
-use std::sync::atomic::AtomicUsize;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -13,7 +13,10 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 use uuid::Uuid;
 
-use super::handle::{COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TriggerLog};
+use super::handle::{
+    COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TELEMETRY_PIECE_ROWS, TELEMETRY_SCAN_ROWS,
+    TelemetryPiece, TelemetryQuery, TelemetryRead, TriggerLog,
+};
 use super::types::{
     AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
     SessionInfo, SessionState, check_followers,
@@ -54,6 +57,8 @@ struct Actor {
     triggers: Arc<Mutex<TriggerLog>>,
     /// What drove a failed run, as far as the log tells (the last event applied before it).
     failure_cause: Option<String>,
+    /// Telemetry downloads in flight (see [`Actor::run`]).
+    downloads: Arc<AtomicUsize>,
 }
 
 /// The numerical failure says what broke; the log says what changed last before it, which
@@ -101,6 +106,7 @@ pub(super) fn spawn(
         events_tx: broadcast::channel(EVENT_BUFFER).0,
         triggers: Arc::new(Mutex::new(TriggerLog::default())),
         failure_cause: None,
+        downloads: Arc::new(AtomicUsize::new(0)),
         sim,
     };
     actor.publish_info();
@@ -112,6 +118,7 @@ pub(super) fn spawn(
         events: actor.events_tx.clone(),
         triggers: actor.triggers.clone(),
         subscribers: Arc::new(AtomicUsize::new(0)),
+        downloads: actor.downloads.clone(),
         max_subscribers,
         cancel: cancel.clone(),
     };
@@ -178,6 +185,14 @@ fn forward_log(events_tx: &broadcast::Sender<Arc<LogEntry>>, entries: &[LogEntry
     }
 }
 
+/// Whether row `r` is in the answer to `q` (`ts`: the sample time).
+fn telemetry_row_matches(q: &TelemetryQuery, ts: f64, r: &crate::core::sim::VehicleState) -> bool {
+    q.from.is_none_or(|f| r.t >= f - 1e-12)
+        && q.to.is_none_or(|t| r.t <= t + 1e-12)
+        && ((r.t / ts).round() as u64).is_multiple_of(q.every as u64)
+        && q.vehicles.as_ref().is_none_or(|v| v.contains(&r.vehicle))
+}
+
 fn conflict(msg: impl Into<String>) -> SessionError {
     SessionError::Conflict(msg.into())
 }
@@ -186,17 +201,24 @@ impl Actor {
     fn run(mut self, rx: Receiver<Command>, cancel: CancellationToken) {
         tracing::debug!(session.id = %self.id, "session actor started");
         loop {
-            if cancel.is_cancelled() {
+            // A stopped session no longer steps or takes commands, but it answers the
+            // downloads already begun until they end: the shutdown drain lets in-flight
+            // downloads finish (and its deadline drops their connections, which ends them).
+            let stopping = cancel.is_cancelled();
+            if stopping && self.downloads.load(Ordering::Acquire) == 0 {
                 break;
             }
-            let wait = self.wait_time();
+            let wait = if stopping { IDLE } else { self.wait_time() };
             match rx.recv_timeout(wait) {
-                Ok(cmd) => self.handle(cmd),
+                Ok(cmd) => self.handle_or_refuse(cmd, stopping),
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => break,
             }
             while let Ok(cmd) = rx.try_recv() {
-                self.handle(cmd);
+                self.handle_or_refuse(cmd, stopping);
+            }
+            if stopping {
+                continue;
             }
             if self.state == SessionState::Running {
                 self.advance();
@@ -345,8 +367,76 @@ impl Actor {
         self.info_tx.send_replace(info);
     }
 
+    /// While stopping, only the pieces of downloads already begun are answered; any other
+    /// command's reply is dropped, which its caller sees as `Gone`.
+    fn handle_or_refuse(&mut self, cmd: Command, stopping: bool) {
+        match cmd {
+            Command::TelemetryPiece(read, reply) if stopping && read.range.is_some() => {
+                let _ = reply.send(self.telemetry_piece(read));
+            }
+            _ if stopping => {}
+            cmd => self.handle(cmd),
+        }
+    }
+
+    /// Opens a download (takes its cut) or reads its next piece. Row indices are run-long
+    /// (`telemetry_dropped` + position), so a piece finds its place however many rows the
+    /// `max_rows` bound dropped meanwhile, and knows when it dropped rows of the cut.
+    fn telemetry_piece(&self, read: TelemetryRead) -> Result<TelemetryPiece, SessionError> {
+        let q = &read.query;
+        let rows = self.sim.telemetry();
+        let dropped = self.sim.telemetry_dropped();
+        let (next, end) = match read.range {
+            Some(range) => range,
+            None => {
+                if let Some(ids) = &q.vehicles {
+                    let fleet: Vec<u32> = self.sim.follower_ids().collect();
+                    check_followers("vehicles", &fleet, ids)?;
+                }
+                // Rows are in time order: the window's ends are found by bisection, the
+                // same tests as the filter of `Command::Telemetry`.
+                let first = q
+                    .from
+                    .map_or(0, |f| rows.partition_point(|r| r.t < f - 1e-12));
+                let last = q
+                    .to
+                    .map_or(rows.len(), |t| rows.partition_point(|r| r.t <= t + 1e-12));
+                (dropped + first as u64, dropped + last.max(first) as u64)
+            }
+        };
+        if next < dropped {
+            return Err(SessionError::Conflict(format!(
+                "the session, still running, dropped rows of this download before they were                  sent (it keeps the last {} rows); pause it or download a later window",
+                self.sim.scenario().telemetry.max_rows
+            )));
+        }
+        let start = (next - dropped) as usize;
+        let stop = ((end - dropped) as usize).min(rows.len());
+        let mut piece = Vec::with_capacity(TELEMETRY_PIECE_ROWS.min(stop.saturating_sub(start)));
+        let mut at = start;
+        let scan_end = stop.min(start.saturating_add(TELEMETRY_SCAN_ROWS));
+        let ts = self.sim.sample_time();
+        while at < scan_end && piece.len() < TELEMETRY_PIECE_ROWS {
+            let r = &rows[at];
+            at += 1;
+            if telemetry_row_matches(q, ts, r) {
+                piece.push(r.clone());
+            }
+        }
+        // Past the rows kept (none should be), the cut is over.
+        let next = if at >= stop { end } else { dropped + at as u64 };
+        Ok(TelemetryPiece {
+            rows: piece,
+            next,
+            end,
+        })
+    }
+
     fn handle(&mut self, cmd: Command) {
         match cmd {
+            Command::TelemetryPiece(read, reply) => {
+                let _ = reply.send(self.telemetry_piece(read));
+            }
             Command::Control(action, reply) => {
                 let r = self.control(action).map(|_| self.info_tx.borrow().clone());
                 let _ = reply.send(r);
@@ -371,15 +461,11 @@ impl Actor {
                     }
                 }
                 let ts = self.sim.sample_time();
-                let every = q.every as u64;
                 let rows = self
                     .sim
                     .telemetry()
                     .iter()
-                    .filter(|r| q.from.is_none_or(|f| r.t >= f - 1e-12))
-                    .filter(|r| q.to.is_none_or(|t| r.t <= t + 1e-12))
-                    .filter(|r| ((r.t / ts).round() as u64).is_multiple_of(every))
-                    .filter(|r| q.vehicles.as_ref().is_none_or(|v| v.contains(&r.vehicle)))
+                    .filter(|r| telemetry_row_matches(&q, ts, r))
                     .cloned()
                     .collect();
                 let _ = reply.send(Ok(rows));

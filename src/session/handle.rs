@@ -63,6 +63,7 @@ pub(super) enum Command {
     Snapshot(Reply<Snapshot>),
     Summary(Reply<Summary>),
     Telemetry(TelemetryQuery, Reply<Vec<VehicleState>>),
+    TelemetryPiece(TelemetryRead, Reply<TelemetryPiece>),
     Events(Reply<EventLog>),
     Export(Reply<Replay>),
     Topology(Reply<Tree>),
@@ -77,6 +78,86 @@ pub(super) struct TelemetryQuery {
     pub(super) every: u32,
     pub(super) vehicles: Option<Vec<u32>>,
 }
+
+/// Rows of one [`TelemetryCursor::next_rows`] at most: small enough that the session is
+/// held for well under a millisecond and a download in flight holds a few hundred kB.
+pub const TELEMETRY_PIECE_ROWS: usize = 512;
+/// Rows one piece looks at at most, so a narrow filter (one vehicle of hundreds) never
+/// holds the session for a scan of everything kept.
+pub(super) const TELEMETRY_SCAN_ROWS: usize = 32_768;
+
+/// A request for the next piece of a download: the query, and the rows left of its cut as
+/// run-long row indices `[next, end)`; `None` opens the download and takes the cut.
+pub(super) struct TelemetryRead {
+    pub(super) query: Arc<TelemetryQuery>,
+    pub(super) range: Option<(u64, u64)>,
+}
+
+/// One piece of a download: matching rows, and the run-long indices left to look at.
+pub(super) struct TelemetryPiece {
+    pub(super) rows: Vec<VehicleState>,
+    pub(super) next: u64,
+    pub(super) end: u64,
+}
+
+/// Counts one download in flight while alive: a session being stopped keeps answering the
+/// downloads already begun (the shutdown drain lets them finish).
+struct DownloadGuard {
+    count: Arc<AtomicUsize>,
+}
+
+impl Drop for DownloadGuard {
+    fn drop(&mut self) {
+        self.count.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// A telemetry download under way: the rows of the cut taken when it was opened, read from
+/// the session a piece at a time.
+pub struct TelemetryCursor {
+    handle: SessionHandle,
+    query: Arc<TelemetryQuery>,
+    next: u64,
+    end: u64,
+    _guard: DownloadGuard,
+}
+
+impl TelemetryCursor {
+    /// The next matching rows (at most [`TELEMETRY_PIECE_ROWS`], possibly none while a
+    /// narrow filter skips rows), or `None` once the cut is read. `Evicted` when the session,
+    /// running on, dropped rows of the cut before they were read.
+    pub async fn next_rows(&mut self) -> Result<Option<Vec<VehicleState>>, SessionError> {
+        if self.next >= self.end {
+            return Ok(None);
+        }
+        // A download must not fail because other callers filled the queue for a moment.
+        let mut tries = 0;
+        let piece = loop {
+            let read = TelemetryRead {
+                query: self.query.clone(),
+                range: Some((self.next, self.end)),
+            };
+            match self
+                .handle
+                .ask(|r| Command::TelemetryPiece(read, r))
+                .await
+            {
+                Err(SessionError::Busy) if tries < BUSY_RETRIES => {
+                    tries += 1;
+                    tokio::time::sleep(BUSY_RETRY_PAUSE).await;
+                }
+                other => break other?,
+            }
+        };
+        self.next = piece.next;
+        self.end = piece.end;
+        Ok(Some(piece.rows))
+    }
+}
+
+/// Retries of a download's piece while the session's queue is full (about a second).
+const BUSY_RETRIES: u32 = 100;
+const BUSY_RETRY_PAUSE: std::time::Duration = std::time::Duration::from_millis(10);
 
 /// Commands queued per session before callers get `Busy`.
 pub(super) const COMMAND_QUEUE: usize = 64;
@@ -93,6 +174,7 @@ pub struct SessionHandle {
     pub(super) events: broadcast::Sender<Arc<LogEntry>>,
     pub(super) triggers: Arc<Mutex<TriggerLog>>,
     pub(super) subscribers: Arc<AtomicUsize>,
+    pub(super) downloads: Arc<AtomicUsize>,
     pub(super) max_subscribers: usize,
     pub(super) cancel: CancellationToken,
 }
@@ -217,6 +299,41 @@ impl SessionHandle {
             vehicles,
         };
         self.ask(|r| Command::Telemetry(q, r)).await
+    }
+
+    /// Opens a download of the rows [`SessionHandle::telemetry`] would give now: the cut is
+    /// the rows kept at this moment, up to the last sample recorded; rows the session
+    /// records later are not part of it.
+    pub async fn telemetry_cursor(
+        &self,
+        from: Option<f64>,
+        to: Option<f64>,
+        every: u32,
+        vehicles: Option<Vec<u32>>,
+    ) -> Result<TelemetryCursor, SessionError> {
+        let query = Arc::new(TelemetryQuery {
+            from,
+            to,
+            every: every.max(1),
+            vehicles,
+        });
+        // Counted before the cut is taken, so a stop arriving in between still waits for it.
+        self.downloads.fetch_add(1, Ordering::AcqRel);
+        let guard = DownloadGuard {
+            count: self.downloads.clone(),
+        };
+        let read = TelemetryRead {
+            query: query.clone(),
+            range: None,
+        };
+        let piece = self.ask(|r| Command::TelemetryPiece(read, r)).await?;
+        Ok(TelemetryCursor {
+            handle: self.clone(),
+            query,
+            next: piece.next,
+            end: piece.end,
+            _guard: guard,
+        })
     }
 
     /// The event log and the pending events.

@@ -11,7 +11,7 @@ mod sweeps;
 mod types;
 
 pub use actor::{FAST_NICE, REALTIME_NICE};
-pub use handle::{SessionHandle, SubscriberGuard};
+pub use handle::{SessionHandle, SubscriberGuard, TELEMETRY_PIECE_ROWS, TelemetryCursor};
 pub use manager::{SessionLimits, SessionManager};
 pub use sweeps::{
     RunCounts, SWEEP_NICE, Sweep, SweepError, SweepInfo, SweepLimits, SweepManager, SweepState,

@@ -3,6 +3,7 @@
 //! The wire types are in [`wire`]; every sub-route reaches its session through the
 //! [`PathSession`] extractor and the session's handle.
 
+mod download;
 mod extract;
 pub mod wire;
 
@@ -207,8 +208,10 @@ pub async fn get_session_state(
     }))
 }
 
-/// `GET /v1/sessions/{id}/telemetry?from=&to=&every=&format=&vehicles=`.
+/// `GET /v1/sessions/{id}/telemetry?from=&to=&every=&format=&vehicles=`: streamed (see
+/// [`download`]).
 pub async fn get_session_telemetry(
+    State(state): State<AppState>,
     PathSession(handle): PathSession,
     ApiQuery(q): ApiQuery<TelemetryQuery>,
 ) -> Result<Response, ApiError> {
@@ -244,23 +247,14 @@ pub async fn get_session_telemetry(
                 .collect::<Result<Vec<u32>, ApiError>>()?,
         ),
     };
-    let rows = handle.telemetry(q.from, q.to, every, vehicles).await?;
-    match q.format.unwrap_or_default() {
-        TelemetryFormat::Json => Ok(ApiJson(TelemetryResponse { telemetry: rows }).into_response()),
-        TelemetryFormat::Csv => {
-            let mut csv = Vec::with_capacity(64 + rows.len() * 1024);
-            crate::telemetry_csv::write_telemetry_csv(&mut csv, rows.iter())
-                .map_err(ApiError::internal)?;
-            Ok((
-                [(
-                    header::CONTENT_TYPE,
-                    HeaderValue::from_static("text/csv; charset=utf-8"),
-                )],
-                csv,
-            )
-                .into_response())
-        }
-    }
+    // The cut is taken here, so a bad filter or a stopped session is still a 4xx/5xx
+    // answer; past this point the body streams.
+    let cursor = handle.telemetry_cursor(q.from, q.to, every, vehicles).await?;
+    Ok(download::telemetry_response(
+        &state,
+        cursor,
+        q.format.unwrap_or_default(),
+    ))
 }
 
 /// `GET /v1/sessions/{id}/summary`: the CLI's summary, so far or final; 409 while the

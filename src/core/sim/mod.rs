@@ -104,6 +104,9 @@ pub struct Simulation {
     log: Vec<LogEntry>,
     reconfigurations: Vec<Reconfiguration>,
     telemetry: VecDeque<VehicleState>,
+    /// Rows dropped from the front of `telemetry` so far (`max_rows`), so a row keeps one
+    /// index over the run: `telemetry_dropped() + position`.
+    telemetry_dropped: u64,
     /// Time and current velocity of the last sample run (what the snapshot shows).
     sample_t: f64,
     sample_vc: [f64; 3],
@@ -188,6 +191,11 @@ impl Simulation {
     /// The telemetry rows kept (oldest first).
     pub fn telemetry(&self) -> &VecDeque<VehicleState> {
         &self.telemetry
+    }
+    /// Telemetry rows dropped so far from the front of [`Simulation::telemetry`] (its
+    /// `max_rows` bound): the run-long index of the first row kept.
+    pub fn telemetry_dropped(&self) -> u64 {
+        self.telemetry_dropped
     }
     /// The current communication tree.
     pub fn tree(&self) -> &Tree {

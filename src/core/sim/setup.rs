@@ -128,6 +128,7 @@ impl Simulation {
             log: Vec::new(),
             reconfigurations: Vec::new(),
             telemetry: VecDeque::new(),
+            telemetry_dropped: 0,
             fired: Vec::new(),
             sample_t: 0.0,
             sample_vc: [0.0; 3],

@@ -193,6 +193,7 @@ impl Simulation {
             for f in &self.followers {
                 if max_rows > 0 && self.telemetry.len() >= max_rows {
                     self.telemetry.pop_front();
+                    self.telemetry_dropped += 1;
                 }
                 let row = self.vehicle_state(f);
                 self.telemetry.push_back(row);

@@ -1,0 +1,152 @@
+//! Telemetry downloads, streamed: rows come from the session a piece at a time
+//! ([`TelemetryCursor`]), are encoded off the runtime's worker threads, and go to the client
+//! through a channel of a few pieces, so a download holds a bounded buffer whatever its
+//! size. The bytes are those of the whole-body encoding (`{"telemetry": [...]}` or the
+//! CSV file), sent chunked.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use axum::body::{Body, Bytes};
+use axum::http::{HeaderValue, header};
+use axum::response::{IntoResponse, Response};
+use tokio::sync::mpsc;
+
+use super::wire::TelemetryFormat;
+use crate::api::state::AppState;
+use crate::core::sim::VehicleState;
+use crate::session::{SessionError, TelemetryCursor};
+
+/// Encoded pieces queued between the producer and the connection. With the piece being
+/// encoded and the one hyper is writing, a download holds about four pieces.
+const QUEUED_PIECES: usize = 2;
+
+/// The response streaming the cut `cursor` reads, in `format`.
+pub(super) fn telemetry_response(
+    state: &AppState,
+    cursor: TelemetryCursor,
+    format: TelemetryFormat,
+) -> Response {
+    let (tx, rx) = mpsc::channel::<Bytes>(QUEUED_PIECES);
+    let complete = Arc::new(AtomicBool::new(false));
+    let producer = Producer {
+        tx,
+        complete: complete.clone(),
+        timeout: state.config().download_write_timeout(),
+        state: state.clone(),
+    };
+    state.tasks().spawn(producer.run(cursor, format));
+    // The channel closes when the producer ends; unless it said the body was whole, the
+    // body ends with an error, so hyper drops the connection instead of ending the chunked
+    // body cleanly and a client never takes a cut-off download for a complete one.
+    let body = futures_util::stream::unfold(Some(rx), move |rx| {
+        let complete = complete.clone();
+        async move {
+            let mut rx = rx?;
+            match rx.recv().await {
+                Some(bytes) => Some((Ok(bytes), Some(rx))),
+                None if complete.load(Ordering::Acquire) => None,
+                None => Some((Err(std::io::Error::other("download abandoned")), None)),
+            }
+        }
+    });
+    let content_type = match format {
+        TelemetryFormat::Json => "application/json",
+        TelemetryFormat::Csv => "text/csv; charset=utf-8",
+    };
+    (
+        [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
+        Body::from_stream(body),
+    )
+        .into_response()
+}
+
+struct Producer {
+    tx: mpsc::Sender<Bytes>,
+    complete: Arc<AtomicBool>,
+    timeout: Duration,
+    state: AppState,
+}
+
+impl Producer {
+    async fn run(self, mut cursor: TelemetryCursor, format: TelemetryFormat) {
+        if let Err(reason) = self.stream(&mut cursor, format).await {
+            self.state.metrics().download_abandoned(reason);
+            tracing::info!(
+                download.reason = reason,
+                "telemetry download abandoned before its last byte"
+            );
+        }
+    }
+
+    /// Sends the whole body; the reason when it could not.
+    async fn stream(
+        &self,
+        cursor: &mut TelemetryCursor,
+        format: TelemetryFormat,
+    ) -> Result<(), &'static str> {
+        let head = match format {
+            TelemetryFormat::Json => Bytes::from_static(b"{\"telemetry\":["),
+            TelemetryFormat::Csv => {
+                Bytes::from(format!("{}\n", crate::telemetry_csv::telemetry_header()))
+            }
+        };
+        self.send(head).await?;
+        let mut first = true;
+        loop {
+            let rows = match cursor.next_rows().await {
+                Ok(Some(rows)) if rows.is_empty() => continue,
+                Ok(Some(rows)) => rows,
+                Ok(None) => break,
+                Err(SessionError::Conflict(message)) => {
+                    tracing::warn!(%message, "telemetry download cut short");
+                    return Err("evicted");
+                }
+                Err(_) => return Err("session"),
+            };
+            let leading_comma = !first;
+            first = false;
+            // Encoding is most of a download's CPU: off the workers that serve requests.
+            let piece = tokio::task::spawn_blocking(move || encode(&rows, format, leading_comma))
+                .await
+                .map_err(|_| "session")?;
+            self.send(piece).await?;
+        }
+        if format == TelemetryFormat::Json {
+            self.send(Bytes::from_static(b"]}")).await?;
+        }
+        self.complete.store(true, Ordering::Release);
+        Ok(())
+    }
+
+    /// Queues `bytes`, waiting at most the write timeout for the client to take earlier ones.
+    async fn send(&self, bytes: Bytes) -> Result<(), &'static str> {
+        match tokio::time::timeout(self.timeout, self.tx.send(bytes)).await {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(_)) => Err("disconnected"),
+            Err(_) => Err("stalled"),
+        }
+    }
+}
+
+/// `rows` as the whole-body encoding has them: JSON array elements (after a comma unless
+/// they open the array), or CSV lines.
+fn encode(rows: &[VehicleState], format: TelemetryFormat, leading_comma: bool) -> Bytes {
+    let mut out = Vec::with_capacity(rows.len() * 1600);
+    match format {
+        TelemetryFormat::Json => {
+            for (i, row) in rows.iter().enumerate() {
+                if leading_comma || i > 0 {
+                    out.push(b',');
+                }
+                serde_json::to_writer(&mut out, row).expect("a telemetry row serialises");
+            }
+        }
+        TelemetryFormat::Csv => {
+            crate::telemetry_csv::write_telemetry_csv_rows(&mut out, rows.iter())
+                .expect("writing to memory cannot fail");
+        }
+    }
+    Bytes::from(out)
+}
