@@ -92,8 +92,7 @@ pub struct Config {
     pub ws_write_timeout_secs: f64,
 
     /// Bound on a download's client reading nothing, seconds: past it a telemetry download is
-    /// abandoned and its connection dropped (any HTTP write stalled for this long, or for the
-    /// WebSocket bound if longer, drops its connection).
+    /// abandoned and its connection dropped.
     #[arg(long, env = "AUVSWARM_DOWNLOAD_WRITE_TIMEOUT_SECS", default_value_t = DEFAULT_DOWNLOAD_WRITE_TIMEOUT_SECS)]
     pub download_write_timeout_secs: f64,
 

@@ -5,11 +5,7 @@
 use std::future::{Future, IntoFuture};
 use std::io::{self, Read, Write};
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, TcpStream};
-use std::pin::Pin;
-use std::task::{Context, Poll};
 use std::time::Duration;
-
-use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 
 use axum::Router;
 use tokio::net::TcpListener;
@@ -69,15 +65,10 @@ where
         }
     };
 
-    // The longer bound, so the WebSocket write timeout stays the one its clients meet.
-    let stall = state
-        .config()
-        .download_write_timeout()
-        .max(state.config().ws_write_timeout());
-    let listener = StallBoundedListener {
-        inner: listener,
-        stall,
-    };
+    // Each connection carries a switch a streamed download can use to drop it (see
+    // `api::connection`).
+    let listener = api::connection::AbortableListener::new(listener);
+    let app = app.into_make_service_with_connect_info::<api::connection::ConnectionAbort>();
     let serve = axum::serve(listener, app)
         .with_graceful_shutdown(stop)
         .into_future();
@@ -108,112 +99,6 @@ where
     }
     tracing::info!("shutdown complete");
     Ok(())
-}
-
-/// Accepts TCP connections whose writes fail once they have made no progress for `stall`.
-/// A response body is only polled while the socket takes bytes, so a client that stops
-/// reading would hold its connection (and the body's buffers) forever: past the bound the
-/// write errs, hyper drops the connection, and the body with it.
-struct StallBoundedListener {
-    inner: TcpListener,
-    stall: Duration,
-}
-
-impl axum::serve::Listener for StallBoundedListener {
-    type Io = StallBounded<tokio::net::TcpStream>;
-    type Addr = SocketAddr;
-
-    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
-        let (io, addr) = axum::serve::Listener::accept(&mut self.inner).await;
-        (
-            StallBounded {
-                inner: io,
-                stall: self.stall,
-                stalled: None,
-            },
-            addr,
-        )
-    }
-
-    fn local_addr(&self) -> io::Result<Self::Addr> {
-        self.inner.local_addr()
-    }
-}
-
-/// A stream whose write side errs (`TimedOut`) after `stall` without progress.
-struct StallBounded<T> {
-    inner: T,
-    stall: Duration,
-    /// Armed when a write first returned `Pending`; cleared by any progress.
-    stalled: Option<Pin<Box<tokio::time::Sleep>>>,
-}
-
-impl<T> StallBounded<T> {
-    fn bound<R>(&mut self, cx: &mut Context<'_>, polled: Poll<io::Result<R>>) -> Poll<io::Result<R>> {
-        match polled {
-            Poll::Ready(r) => {
-                self.stalled = None;
-                Poll::Ready(r)
-            }
-            Poll::Pending => {
-                let stall = self.stall;
-                let timer = self
-                    .stalled
-                    .get_or_insert_with(|| Box::pin(tokio::time::sleep(stall)));
-                match timer.as_mut().poll(cx) {
-                    Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
-                        io::ErrorKind::TimedOut,
-                        "the client read nothing within the write timeout",
-                    ))),
-                    Poll::Pending => Poll::Pending,
-                }
-            }
-        }
-    }
-}
-
-impl<T: AsyncRead + Unpin> AsyncRead for StallBounded<T> {
-    fn poll_read(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &mut ReadBuf<'_>,
-    ) -> Poll<io::Result<()>> {
-        Pin::new(&mut self.inner).poll_read(cx, buf)
-    }
-}
-
-impl<T: AsyncWrite + Unpin> AsyncWrite for StallBounded<T> {
-    fn poll_write(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        buf: &[u8],
-    ) -> Poll<io::Result<usize>> {
-        let polled = Pin::new(&mut self.inner).poll_write(cx, buf);
-        self.bound(cx, polled)
-    }
-
-    fn poll_write_vectored(
-        mut self: Pin<&mut Self>,
-        cx: &mut Context<'_>,
-        bufs: &[io::IoSlice<'_>],
-    ) -> Poll<io::Result<usize>> {
-        let polled = Pin::new(&mut self.inner).poll_write_vectored(cx, bufs);
-        self.bound(cx, polled)
-    }
-
-    fn is_write_vectored(&self) -> bool {
-        self.inner.is_write_vectored()
-    }
-
-    fn poll_flush(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        let polled = Pin::new(&mut self.inner).poll_flush(cx);
-        self.bound(cx, polled)
-    }
-
-    fn poll_shutdown(mut self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
-        let polled = Pin::new(&mut self.inner).poll_shutdown(cx);
-        self.bound(cx, polled)
-    }
 }
 
 /// The dashboard's URL for a listen address; an unspecified address (0.0.0.0, `::`) is

@@ -3,6 +3,7 @@
 //! directly; sessions are reached through their handles, sweeps through their registry.
 
 pub mod algorithms;
+pub mod connection;
 pub mod dashboard;
 pub mod error;
 pub mod extract;

@@ -388,6 +388,7 @@ impl Actor {
         let dropped = self.sim.telemetry_dropped();
         let (next, end) = match read.range {
             Some(range) => range,
+            // Opening takes the cut only; the rows come with the pieces.
             None => {
                 if let Some(ids) = &q.vehicles {
                     let fleet: Vec<u32> = self.sim.follower_ids().collect();
@@ -398,10 +399,13 @@ impl Actor {
                 let first = q
                     .from
                     .map_or(0, |f| rows.partition_point(|r| r.t < f - 1e-12));
-                let last = q
-                    .to
-                    .map_or(rows.len(), |t| rows.partition_point(|r| r.t <= t + 1e-12));
-                (dropped + first as u64, dropped + last.max(first) as u64)
+                let last =
+                    q.to.map_or(rows.len(), |t| rows.partition_point(|r| r.t <= t + 1e-12));
+                return Ok(TelemetryPiece {
+                    rows: Vec::new(),
+                    next: dropped + first as u64,
+                    end: dropped + last.max(first) as u64,
+                });
             }
         };
         if next < dropped {

@@ -137,11 +137,7 @@ impl TelemetryCursor {
                 query: self.query.clone(),
                 range: Some((self.next, self.end)),
             };
-            match self
-                .handle
-                .ask(|r| Command::TelemetryPiece(read, r))
-                .await
-            {
+            match self.handle.ask(|r| Command::TelemetryPiece(read, r)).await {
                 Err(SessionError::Busy) if tries < BUSY_RETRIES => {
                     tries += 1;
                     tokio::time::sleep(BUSY_RETRY_PAUSE).await;

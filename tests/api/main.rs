@@ -7,6 +7,7 @@ mod algorithms;
 mod auth;
 mod contract;
 mod dashboard;
+mod download;
 mod errors;
 mod foxglove;
 mod hardening;

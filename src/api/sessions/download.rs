@@ -9,11 +9,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use axum::body::{Body, Bytes};
+use axum::extract::{ConnectInfo, FromRequestParts};
+use axum::http::request::Parts;
 use axum::http::{HeaderValue, header};
 use axum::response::{IntoResponse, Response};
 use tokio::sync::mpsc;
 
 use super::wire::TelemetryFormat;
+use crate::api::connection::ConnectionAbort;
 use crate::api::state::AppState;
 use crate::core::sim::VehicleState;
 use crate::session::{SessionError, TelemetryCursor};
@@ -22,9 +25,27 @@ use crate::session::{SessionError, TelemetryCursor};
 /// encoded and the one hyper is writing, a download holds about four pieces.
 const QUEUED_PIECES: usize = 2;
 
+/// The drop switch of the request's connection; absent when the router is driven without
+/// a server (in-process tests), where a stalled download then only ends its body.
+pub struct DownloadConnection(Option<ConnectionAbort>);
+
+impl<S: Send + Sync> FromRequestParts<S> for DownloadConnection {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        Ok(DownloadConnection(
+            parts
+                .extensions
+                .get::<ConnectInfo<ConnectionAbort>>()
+                .map(|c| c.0.clone()),
+        ))
+    }
+}
+
 /// The response streaming the cut `cursor` reads, in `format`.
 pub(super) fn telemetry_response(
     state: &AppState,
+    connection: DownloadConnection,
     cursor: TelemetryCursor,
     format: TelemetryFormat,
 ) -> Response {
@@ -35,6 +56,7 @@ pub(super) fn telemetry_response(
         complete: complete.clone(),
         timeout: state.config().download_write_timeout(),
         state: state.clone(),
+        connection: connection.0,
     };
     state.tasks().spawn(producer.run(cursor, format));
     // The channel closes when the producer ends; unless it said the body was whole, the
@@ -67,11 +89,15 @@ struct Producer {
     complete: Arc<AtomicBool>,
     timeout: Duration,
     state: AppState,
+    connection: Option<ConnectionAbort>,
 }
 
 impl Producer {
     async fn run(self, mut cursor: TelemetryCursor, format: TelemetryFormat) {
         if let Err(reason) = self.stream(&mut cursor, format).await {
+            if let Some(connection) = &self.connection {
+                connection.abort();
+            }
             self.state.metrics().download_abandoned(reason);
             tracing::info!(
                 download.reason = reason,
@@ -117,7 +143,12 @@ impl Producer {
             self.send(Bytes::from_static(b"]}")).await?;
         }
         self.complete.store(true, Ordering::Release);
-        Ok(())
+        // The tail too must be read within the timeout: waits until the channel is empty.
+        match tokio::time::timeout(self.timeout, self.tx.reserve_many(QUEUED_PIECES)).await {
+            Ok(Ok(_)) => Ok(()),
+            Ok(Err(_)) => Err("disconnected"),
+            Err(_) => Err("stalled"),
+        }
     }
 
     /// Queues `bytes`, waiting at most the write timeout for the client to take earlier ones.

@@ -212,6 +212,7 @@ pub async fn get_session_state(
 /// [`download`]).
 pub async fn get_session_telemetry(
     State(state): State<AppState>,
+    connection: download::DownloadConnection,
     PathSession(handle): PathSession,
     ApiQuery(q): ApiQuery<TelemetryQuery>,
 ) -> Result<Response, ApiError> {
@@ -249,9 +250,12 @@ pub async fn get_session_telemetry(
     };
     // The cut is taken here, so a bad filter or a stopped session is still a 4xx/5xx
     // answer; past this point the body streams.
-    let cursor = handle.telemetry_cursor(q.from, q.to, every, vehicles).await?;
+    let cursor = handle
+        .telemetry_cursor(q.from, q.to, every, vehicles)
+        .await?;
     Ok(download::telemetry_response(
         &state,
+        connection,
         cursor,
         q.format.unwrap_or_default(),
     ))
