@@ -543,6 +543,17 @@ paths:
         The rows the session keeps (at most `max_samples_kept`, oldest dropped first), one per
         recorded sample and follower. `format=csv` gives the CLI's `telemetry.csv` columns.
         Bad query values are 400 `bad_request`.
+
+        The body is streamed (chunked transfer encoding, no `Content-Length`): the rows are
+        the cut taken when the request arrives, the rows kept then up to the last sample
+        recorded; a session that runs on meanwhile adds nothing to it. Errors found before
+        the first byte (bad query, unknown session or follower) are the usual JSON errors.
+        After it, the connection is dropped without the body's final chunk, so a download
+        cut short never reads as complete: when the client reads nothing for
+        `--download-write-timeout-secs`, or when the running session drops rows of the cut
+        (its `max_samples_kept` bound) before they were sent. Each such download counts in
+        `auvswarm_downloads_abandoned_total`. A download under way when the server shuts
+        down finishes, within `--shutdown-timeout-secs`.
       tags: [sessions]
       parameters:
         - name: from

@@ -310,3 +310,66 @@ async fn session_threads_run_below_the_runtime_priority() {
     assert!(niceness_of_threads("tokio-runtime").iter().all(|&n| n == 0));
     m.stop_all();
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_download_reads_the_cut_it_opened_or_says_its_rows_were_dropped() {
+    // The paper's 5 followers and 2000 rows kept: 400 samples.
+    let m = manager(SessionLimits {
+        max_samples_kept: 2000,
+        ..SessionLimits::default()
+    });
+    let h = m
+        .create(CreateSession {
+            scenario: short_paper(30.0),
+            injected: Vec::new(),
+            seed: None,
+            mode: RunMode::Fast,
+            autostart: false,
+        })
+        .unwrap();
+    let step = |steps| h.control(ControlAction::Step { steps });
+    step(500).await.unwrap();
+    let cut = h.telemetry(None, None, 1, None).await.unwrap();
+    assert_eq!(cut.len(), 2000, "the ring is full, its oldest rows dropped");
+    let piece = auvswarm::session::TELEMETRY_PIECE_ROWS;
+
+    // Rows recorded after the download opened are not in it, and rows dropped meanwhile
+    // that it had already read do not matter.
+    let mut cursor = h.telemetry_cursor(None, None, 1, None).await.unwrap();
+    let mut got = cursor.next_rows().await.unwrap().unwrap();
+    assert_eq!(got.len(), piece);
+    step(50).await.unwrap();
+    while let Some(rows) = cursor.next_rows().await.unwrap() {
+        got.extend(rows);
+    }
+    assert!(got == cut, "the download is the cut taken when it opened");
+
+    // A window's cut, read while the session runs on past it.
+    let window = h
+        .telemetry(Some(4.0), Some(5.0), 3, Some(vec![2, 4]))
+        .await
+        .unwrap();
+    assert!(!window.is_empty());
+    let mut cursor = h
+        .telemetry_cursor(Some(4.0), Some(5.0), 3, Some(vec![2, 4]))
+        .await
+        .unwrap();
+    step(10).await.unwrap();
+    let mut got = Vec::new();
+    while let Some(rows) = cursor.next_rows().await.unwrap() {
+        got.extend(rows);
+    }
+    assert!(got == window);
+
+    // Once the session drops rows the download has not read yet, it says so instead of
+    // leaving a gap.
+    let mut cursor = h.telemetry_cursor(None, None, 1, None).await.unwrap();
+    assert_eq!(cursor.next_rows().await.unwrap().unwrap().len(), piece);
+    step(200).await.unwrap();
+    match cursor.next_rows().await {
+        Err(SessionError::Conflict(message)) => {
+            assert!(message.contains("dropped rows"), "{message}")
+        }
+        other => panic!("expected the dropped rows to be reported, got {other:?}"),
+    }
+}
