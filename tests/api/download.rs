@@ -127,7 +127,6 @@ fn abandoned(metrics: &str, reason: &str) -> f64 {
 async fn a_client_that_stops_reading_is_dropped_at_the_write_timeout() {
     let state = AppState::new(Config {
         download_write_timeout_secs: 1.0,
-        ws_write_timeout_secs: 0.5,
         ..Config::default()
     });
     let app = spawn_with_state(state).await;

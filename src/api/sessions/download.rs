@@ -95,7 +95,12 @@ struct Producer {
 impl Producer {
     async fn run(self, mut cursor: TelemetryCursor, format: TelemetryFormat) {
         if let Err(reason) = self.stream(&mut cursor, format).await {
-            if let Some(connection) = &self.connection {
+            // A body still in hyper's hands is ended with its connection; a body hyper
+            // already dropped (client gone, or a HEAD request on a connection kept alive)
+            // leaves the connection alone.
+            if reason != "disconnected"
+                && let Some(connection) = &self.connection
+            {
                 connection.abort();
             }
             self.state.metrics().download_abandoned(reason);
