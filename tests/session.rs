@@ -368,7 +368,7 @@ async fn a_download_reads_the_cut_it_opened_or_says_its_rows_were_dropped() {
     step(200).await.unwrap();
     match cursor.next_rows().await {
         Err(SessionError::Conflict(message)) => {
-            assert!(message.contains("dropped rows"), "{message}")
+            assert!(message.contains("before they were sent"), "{message}")
         }
         other => panic!("expected the dropped rows to be reported, got {other:?}"),
     }

@@ -410,7 +410,8 @@ impl Actor {
         };
         if next < dropped {
             return Err(SessionError::Conflict(format!(
-                "the session, still running, dropped rows of this download before they were                  sent (it keeps the last {} rows); pause it or download a later window",
+                "the session, still running, dropped rows of this download before they were \
+                 sent (it keeps the last {} rows); pause it or download a later window",
                 self.sim.scenario().telemetry.max_rows
             )));
         }
