@@ -270,20 +270,19 @@ impl Sweep {
         (out, next)
     }
 
+    /// The records of the runs finished so far, in run order.
+    fn finished_records(&self) -> Vec<RunRecord> {
+        let records = self.records.lock().expect("sweep records");
+        records.values().cloned().collect()
+    }
+
     /// The report of the runs finished so far (of all of them once done).
     pub fn report(&self) -> Arc<Report> {
         if let Some(r) = self.report.get() {
             return r.clone();
         }
         let complete = self.state() == SweepState::Done;
-        let records: Vec<RunRecord> = self
-            .records
-            .lock()
-            .expect("sweep records")
-            .values()
-            .cloned()
-            .collect();
-        let built = Arc::new(report::build(&self.plan, &records));
+        let built = Arc::new(report::build(&self.plan, &self.finished_records()));
         if complete {
             let _ = self.report.set(built.clone());
         }
@@ -305,17 +304,13 @@ impl Sweep {
         let list = self.figure_list();
         let wanted = list.iter().find(|f| f.name == name)?;
         let complete = self.state() == SweepState::Done;
-        let records: Vec<RunRecord> = self
-            .records
-            .lock()
-            .expect("sweep records")
-            .values()
-            .cloned()
-            .collect();
-        let report = self.report();
+        let records = self.finished_records();
         if !complete {
+            // The report of the same records the figure draws, not a second snapshot.
+            let report = report::build(&self.plan, &records);
             return Some(figures::render(&self.plan, &records, &report, wanted));
         }
+        let report = self.report();
         let all: BTreeMap<String, String> = list
             .iter()
             .map(|f| {
