@@ -313,6 +313,11 @@ paths:
         default 0.01 s and the duration would fit at it, else `duration_s`; bodies over the
         body limit (1 MiB by default) are 413, the message stating the limit. Scenario errors
         name the field under its source (`scenario.followers[2].slot[1]`).
+
+        Unless the server runs `--ephemeral`, the session is recorded in the store before the
+        answer: after a restart it is listed again with the same id (see the README's
+        Operations section). A data directory that cannot be written is 507
+        `insufficient_storage`, and no session is created.
       tags: [sessions]
       requestBody:
         required: true
@@ -408,6 +413,16 @@ paths:
           $ref: "#/components/responses/Error"
         "503":
           $ref: "#/components/responses/Error"
+        "507":
+          $ref: "#/components/responses/Error"
+        "507":
+          $ref: "#/components/responses/Error"
+        "507":
+          $ref: "#/components/responses/Error"
+        "507":
+          $ref: "#/components/responses/Error"
+        "507":
+          $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
     get:
@@ -431,7 +446,7 @@ paths:
     get:
       operationId: get_session
       summary: One session
-      description: State, simulated time, step, progress, achieved real-time factor and failure reason. No round trip to the simulation.
+      description: State, simulated time, step, progress, achieved real-time factor and failure reason. No round trip to the simulation; a session recovered from the store answers from its record without being rebuilt.
       tags: [sessions]
       responses:
         "200":
@@ -449,6 +464,7 @@ paths:
     delete:
       operationId: delete_session
       summary: Stop and forget a session
+      description: Removed from the store too (before the answer), so it stays deleted after a restart.
       tags: [sessions]
       responses:
         "204":
@@ -644,7 +660,10 @@ paths:
         `clear_fault`, `formation_change`, `current`, `recompute_topology` — with an optional `at` (simulated time,
         s). Without `at` it applies at the current sample: 200 with the log entries it made.
         With `at` it applies at the first sample boundary at or after it: 202. A time in the
-        past or an unknown vehicle is 422; a session that has ended is 409.
+        past or an unknown vehicle is 422; a session that has ended is 409. With a store, the
+        event is journaled on disk (synchronously) before the answer, so a restart replays it;
+        when the data directory cannot be written the answer is 507 `insufficient_storage`,
+        the event is not applied, and a running session pauses.
       tags: [sessions]
       requestBody:
         required: true
@@ -1437,7 +1456,10 @@ components:
         `too_many_requests` 429, `internal` 500, `shutting_down` 503, `timeout` 503 (the
         request ran past its time budget, default 30 s), `session_not_found` 404 (no session
         has the id, or it is not a UUID), `session_gone` 410 (the session's task has stopped),
-        `busy` 503 (the session's command queue is full; retry).
+        `busy` 503 (the session's command queue is full, or a session recovered from the store
+        is still replaying to where it was; retry), `insufficient_storage` 507 (the data
+        directory cannot be written: the request changed nothing, and a running session it
+        concerned is paused).
       enum:
         - malformed_json
         - bad_request
@@ -1457,6 +1479,7 @@ components:
         - session_not_found
         - session_gone
         - busy
+        - insufficient_storage
     ErrorEnvelope:
       type: object
       additionalProperties: false

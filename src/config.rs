@@ -2,6 +2,7 @@
 //! `AUVSWARM_*` environment variable, with the documented defaults as constants.
 
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::session::{SessionLimits, SweepLimits};
@@ -37,6 +38,9 @@ pub const DEFAULT_DRAIN_SECS: f64 = 0.0;
 /// Default bound on the whole graceful shutdown after the listener closes, seconds.
 pub const DEFAULT_SHUTDOWN_TIMEOUT_SECS: f64 = 10.0;
 
+/// Default data directory, relative to the working directory.
+pub const DEFAULT_DATA_DIR: &str = "auvswarm-data";
+
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum LogFormat {
@@ -47,8 +51,9 @@ pub enum LogFormat {
     Json,
 }
 
-/// Everything `auvswarm serve` can be told; `Config::default()` is what no flags and no
-/// environment give.
+/// Everything `auvswarm serve` can be told. `Config::default()` is what no flags and no
+/// environment give, with one difference: it is `ephemeral`, so a library user or a test
+/// that builds a server never writes into its working directory.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Config {
     /// Address to listen on.
@@ -148,6 +153,18 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_SWEEP_WORKERS", default_value_t = SweepLimits::default().workers)]
     pub sweep_workers: usize,
 
+    /// Directory of the store: sessions, their journal and results survive a restart there.
+    #[arg(long, env = "AUVSWARM_DATA_DIR", default_value = DEFAULT_DATA_DIR)]
+    pub data_dir: PathBuf,
+
+    /// Keep sessions in memory only (no store): a restart forgets them. For demos and tests.
+    #[arg(long, env = "AUVSWARM_EPHEMERAL")]
+    pub ephemeral: bool,
+
+    /// After a restart, run on the sessions that were running (by default they come back paused).
+    #[arg(long, env = "AUVSWARM_RESUME_RUNNING")]
+    pub resume_running: bool,
+
     /// Log format (the level comes from `RUST_LOG`, default `info`).
     #[arg(long, env = "AUVSWARM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
@@ -182,6 +199,9 @@ impl Default for Config {
             max_sweeps_kept: SweepLimits::default().max_kept,
             max_sweep_follower_samples: SweepLimits::default().max_follower_samples,
             sweep_workers: SweepLimits::default().workers,
+            data_dir: PathBuf::from(DEFAULT_DATA_DIR),
+            ephemeral: true,
+            resume_running: false,
             log_format: LogFormat::Text,
         }
     }
@@ -302,6 +322,10 @@ mod tests {
         assert_eq!(parsed.max_duration_s, default.max_duration_s);
         assert_eq!(parsed.max_samples_kept, default.max_samples_kept);
         assert_eq!(parsed.sweep_limits(), default.sweep_limits());
+        assert_eq!(parsed.data_dir, default.data_dir);
+        assert_eq!(parsed.resume_running, default.resume_running);
+        // The one intended difference: the binary keeps a store, the library default does not.
+        assert!(!parsed.ephemeral && default.ephemeral);
     }
 
     #[test]

@@ -27,7 +27,8 @@ pub async fn run<F>(listener: TcpListener, config: Config, shutdown: F) -> io::R
 where
     F: Future<Output = ()> + Send + 'static,
 {
-    run_with_state(listener, AppState::new(config), shutdown).await
+    let state = AppState::open(config).map_err(io::Error::other)?;
+    run_with_state(listener, state, shutdown).await
 }
 
 /// As [`run`], over state the caller built (tests keep a clone to reach the sessions).
@@ -156,10 +157,13 @@ pub fn serve(config: Config) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     runtime.block_on(async move {
-        let listener = TcpListener::bind(config.addr)
+        let addr = config.addr;
+        // The store first: a server that cannot keep what it acknowledges does not listen.
+        let state = AppState::open(config)?;
+        let listener = TcpListener::bind(addr)
             .await
-            .map_err(|e| anyhow::anyhow!("cannot listen on {}: {e}", config.addr))?;
-        run(listener, config, shutdown_signal()).await?;
+            .map_err(|e| anyhow::anyhow!("cannot listen on {addr}: {e}"))?;
+        run_with_state(listener, state, shutdown_signal()).await?;
         Ok(())
     })
 }

@@ -12,7 +12,7 @@ use tokio_util::sync::CancellationToken;
 use tokio_util::task::TaskTracker;
 
 fn manager(limits: SessionLimits) -> SessionManager {
-    SessionManager::new(limits, TaskTracker::new(), CancellationToken::new())
+    SessionManager::new(limits, TaskTracker::new(), CancellationToken::new(), None)
 }
 
 fn short_paper(duration_s: f64) -> scenario::Scenario {
@@ -153,7 +153,7 @@ async fn control_state_machine_and_injection() {
         h.control(ControlAction::Resume {}).await,
         Err(SessionError::Conflict(_))
     ));
-    assert!(m.remove(h.id()).is_some());
+    assert!(m.remove(h.id()).unwrap().is_some());
     assert!(m.get(h.id()).is_none());
 }
 

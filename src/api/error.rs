@@ -48,11 +48,13 @@ pub enum ErrorCode {
     SessionGone,
     /// 503: the session's command queue is full; retry shortly.
     Busy,
+    /// 507: the data directory cannot be written (full, read-only); nothing was changed.
+    InsufficientStorage,
 }
 
 impl ErrorCode {
     /// Every code, in the order the spec's `ErrorCode` enum lists them.
-    pub const ALL: [ErrorCode; 18] = [
+    pub const ALL: [ErrorCode; 19] = [
         ErrorCode::MalformedJson,
         ErrorCode::BadRequest,
         ErrorCode::Unauthorized,
@@ -71,6 +73,7 @@ impl ErrorCode {
         ErrorCode::SessionNotFound,
         ErrorCode::SessionGone,
         ErrorCode::Busy,
+        ErrorCode::InsufficientStorage,
     ];
 
     /// The code as sent in the envelope.
@@ -94,6 +97,7 @@ impl ErrorCode {
             ErrorCode::SessionNotFound => "session_not_found",
             ErrorCode::SessionGone => "session_gone",
             ErrorCode::Busy => "busy",
+            ErrorCode::InsufficientStorage => "insufficient_storage",
         }
     }
 
@@ -114,6 +118,7 @@ impl ErrorCode {
             ErrorCode::SessionNotFound => StatusCode::NOT_FOUND,
             ErrorCode::SessionGone => StatusCode::GONE,
             ErrorCode::Busy => StatusCode::SERVICE_UNAVAILABLE,
+            ErrorCode::InsufficientStorage => StatusCode::INSUFFICIENT_STORAGE,
         }
     }
 
@@ -130,6 +135,7 @@ impl ErrorCode {
             StatusCode::UNPROCESSABLE_ENTITY => ErrorCode::InvalidInput,
             StatusCode::TOO_MANY_REQUESTS => ErrorCode::TooManyRequests,
             StatusCode::GONE => ErrorCode::SessionGone,
+            StatusCode::INSUFFICIENT_STORAGE => ErrorCode::InsufficientStorage,
             // Handlers send `shutting_down` with its own envelope; a bare 503 can only come
             // from the timeout layer.
             StatusCode::REQUEST_TIMEOUT
@@ -216,6 +222,8 @@ impl From<SessionError> for ApiError {
                 ErrorCode::SessionGone,
                 "the session has stopped and can no longer answer",
             ),
+            SessionError::Rebuilding(m) => ApiError::new(ErrorCode::Busy, m),
+            SessionError::Storage(m) => ApiError::new(ErrorCode::InsufficientStorage, m),
         }
     }
 }

@@ -13,7 +13,7 @@ use super::error::{ApiError, ErrorCode};
 use super::metrics::Metrics;
 use super::session_metrics::{AtScrape, SessionMetrics};
 use crate::config::Config;
-use crate::session::{SessionManager, SweepManager};
+use crate::session::{Recovered, SessionManager, Store, StoreError, SweepManager};
 
 /// Shared, cheaply cloned server state.
 #[derive(Clone)]
@@ -31,18 +31,57 @@ struct Inner {
     sessions: SessionManager,
     sweeps: SweepManager,
     session_metrics: SessionMetrics,
+    store: Option<Arc<Store>>,
 }
 
 impl AppState {
-    /// Fresh state for `config`: ready, no tasks, no sessions.
+    /// State for `config`: ready, no tasks; unless `ephemeral`, the store in `data_dir` is
+    /// opened and its sessions recovered. Fails when the store cannot be opened (locked by
+    /// another server, damaged, from a newer version): it is never wiped.
+    pub fn open(config: Config) -> Result<Self, StoreError> {
+        let store = if config.ephemeral {
+            None
+        } else {
+            Some(Arc::new(Store::open(&config.data_dir)?))
+        };
+        let state = Self::with_store(config, store);
+        let started = std::time::Instant::now();
+        let Recovered {
+            sessions,
+            were_running,
+        } = state.sessions().recover(state.config().resume_running)?;
+        if let Some(store) = &state.inner.store {
+            tracing::info!(
+                store.dir = %store.dir().display(),
+                sessions,
+                were_running,
+                recovery.s = started.elapsed().as_secs_f64(),
+                "store open"
+            );
+        }
+        Ok(state)
+    }
+
+    /// Fresh in-memory state for an `ephemeral` config (what tests build).
+    ///
+    /// # Panics
+    /// When `config` asks for a store that cannot be opened; use [`AppState::open`] to handle that.
     pub fn new(config: Config) -> Self {
+        Self::open(config).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn with_store(config: Config, store: Option<Arc<Store>>) -> Self {
         let permits = config.max_concurrent_solves.max(1);
         let shutdown = CancellationToken::new();
         let tasks = TaskTracker::new();
         // Sessions run as tracked tasks under the shutdown token: cancelling it stops
         // them all, and shutdown waits (bounded) for the tracker.
-        let sessions =
-            SessionManager::new(config.session_limits(), tasks.clone(), shutdown.clone());
+        let sessions = SessionManager::new(
+            config.session_limits(),
+            tasks.clone(),
+            shutdown.clone(),
+            store.clone(),
+        );
         let sweeps = SweepManager::new(config.sweep_limits(), tasks.clone(), shutdown.clone());
         let ready = Arc::new(AtomicBool::new(true));
         let solve_permits = Arc::new(Semaphore::new(permits));
@@ -65,8 +104,14 @@ impl AppState {
                 sessions,
                 sweeps,
                 session_metrics,
+                store,
             }),
         }
+    }
+
+    /// The store, unless the server is ephemeral.
+    pub fn store(&self) -> Option<&Arc<Store>> {
+        self.inner.store.as_ref()
     }
 
     /// The configuration the server was started with.

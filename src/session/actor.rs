@@ -17,6 +17,7 @@ use super::handle::{
     COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TELEMETRY_PIECE_ROWS, TELEMETRY_SCAN_ROWS,
     TelemetryPiece, TelemetryQuery, TelemetryRead, TriggerLog,
 };
+use super::store::Store;
 use super::types::{
     AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
     SessionInfo, SessionState, check_followers,
@@ -31,6 +32,8 @@ const PUBLISH_EVERY: Duration = Duration::from_millis(16);
 const SLICE: Duration = Duration::from_millis(5);
 /// Idle wait (cancellation is noticed within this).
 const IDLE: Duration = Duration::from_millis(50);
+/// Wall time between progress records of a running session in the store.
+const PROGRESS_EVERY: Duration = Duration::from_secs(1);
 /// Nice value of a real-time session's thread: below the runtime's I/O threads (0), above
 /// fast sessions, so paced runs keep their deadlines while fast runs take what is left.
 pub const REALTIME_NICE: i32 = 5;
@@ -59,6 +62,36 @@ struct Actor {
     failure_cause: Option<String>,
     /// Telemetry downloads in flight (see [`Actor::run`]).
     downloads: Arc<AtomicUsize>,
+    /// Where accepted events and moves are recorded (none for an ephemeral server, and none
+    /// while a recovered session replays what the store already holds).
+    store: Option<Arc<Store>>,
+    last_progress: Instant,
+    /// Whether the last progress record failed (logged once per stretch of failures).
+    progress_failing: bool,
+    /// Set once the session stands where it was (at once, or after a recovery's replay).
+    rebuilt_tx: watch::Sender<bool>,
+}
+
+/// How a session starts: fresh, or rebuilt from the store by replaying to where it was.
+pub(super) struct Setup {
+    pub(super) id: Uuid,
+    pub(super) mode: RunMode,
+    pub(super) autostart: bool,
+    pub(super) max_subscribers: usize,
+    pub(super) store: Option<Arc<Store>>,
+    pub(super) resume: Option<Resume>,
+}
+
+/// A recovered session's place: replay to `target`, then stand as the store recorded it.
+pub(super) struct Resume {
+    /// The sample to replay to.
+    pub(super) target: u64,
+    /// The status last recorded (shown until the replay is done).
+    pub(super) info: SessionInfo,
+    /// Wall time the session had spent stepping, s.
+    pub(super) busy_s: f64,
+    /// Run on after the replay (a session recorded running, under `--resume-running`).
+    pub(super) run_after: bool,
 }
 
 /// The numerical failure says what broke; the log says what changed last before it, which
@@ -83,15 +116,26 @@ fn last_event_before_failure(log: &[crate::core::sim::LogEntry]) -> Option<Strin
 }
 
 pub(super) fn spawn(
-    id: Uuid,
+    setup: Setup,
     sim: Simulation,
-    mode: RunMode,
-    autostart: bool,
-    max_subscribers: usize,
     cancel: CancellationToken,
     tracker: &TaskTracker,
 ) -> Result<SessionHandle, SessionError> {
+    let Setup {
+        id,
+        mode,
+        autostart,
+        max_subscribers,
+        store,
+        resume,
+    } = setup;
     let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(COMMAND_QUEUE);
+    // A recovered session shows its recorded status from the first moment; the replay
+    // publishes the rebuilt one when it is done.
+    let first_info = match &resume {
+        Some(r) => r.info.clone(),
+        None => placeholder_info(id, &sim, mode),
+    };
     let mut actor = Actor {
         id,
         mode,
@@ -101,15 +145,25 @@ pub(super) fn spawn(
         busy_s: 0.0,
         rtf_window: Default::default(),
         last_publish: Instant::now(),
-        info_tx: watch::channel(placeholder_info(id, &sim, mode)).0,
+        info_tx: watch::channel(first_info).0,
         snapshot_tx: watch::channel(Arc::new(sim.snapshot())).0,
         events_tx: broadcast::channel(EVENT_BUFFER).0,
         triggers: Arc::new(Mutex::new(TriggerLog::default())),
         failure_cause: None,
         downloads: Arc::new(AtomicUsize::new(0)),
+        store: if resume.is_some() {
+            None
+        } else {
+            store.clone()
+        },
+        last_progress: Instant::now(),
+        progress_failing: false,
+        rebuilt_tx: watch::channel(resume.is_none()).0,
         sim,
     };
-    actor.publish_info();
+    if resume.is_none() {
+        actor.publish_info();
+    }
     let handle = SessionHandle {
         id,
         commands: cmd_tx,
@@ -121,6 +175,7 @@ pub(super) fn spawn(
         downloads: actor.downloads.clone(),
         max_subscribers,
         cancel: cancel.clone(),
+        rebuilt: actor.rebuilt_tx.subscribe(),
     };
     if autostart {
         actor.set_running();
@@ -138,6 +193,13 @@ pub(super) fn spawn(
         .spawn(move || {
             let _done = done_tx;
             lower_thread_priority(nice);
+            // The store is handed on or dropped here, inside the body: what the closure
+            // still held would drop only after `_done` told the tracker the session ended,
+            // and a restart on the same data directory would find the store still open.
+            match resume {
+                Some(resume) => actor.catch_up(resume, store),
+                None => drop(store),
+            }
             actor.run(cmd_rx, cancel);
         })
         .map_err(|e| SessionError::LimitReached(format!("cannot start a session thread: {e}")))?;
@@ -162,7 +224,8 @@ pub(super) fn lower_thread_priority(nice: i32) {
 #[cfg(not(target_os = "linux"))]
 pub(super) fn lower_thread_priority(_nice: i32) {}
 
-fn placeholder_info(id: Uuid, sim: &Simulation, mode: RunMode) -> SessionInfo {
+/// What a session shows before its actor first publishes.
+pub(super) fn placeholder_info(id: Uuid, sim: &Simulation, mode: RunMode) -> SessionInfo {
     SessionInfo {
         id,
         state: SessionState::Created,
@@ -226,8 +289,110 @@ impl Actor {
             if self.last_publish.elapsed() >= PUBLISH_EVERY {
                 self.publish();
             }
+            if self.state == SessionState::Running && self.last_progress.elapsed() >= PROGRESS_EVERY
+            {
+                self.record_progress();
+            }
         }
         tracing::debug!(session.id = %self.id, "session actor stopped");
+    }
+
+    /// Rebuilds a recovered session: replays the scenario and journal (already scheduled)
+    /// to the recorded sample, then stands as recorded — ended, paused, or running on.
+    /// Commands wait in the queue meanwhile. The replay records nothing: the store holds it.
+    fn catch_up(&mut self, resume: Resume, store: Option<Arc<Store>>) {
+        let started = Instant::now();
+        self.busy_s = resume.busy_s;
+        while self.sim.step_index() < resume.target && self.step_once() {}
+        self.store = store;
+        let recorded = resume.info.state;
+        if self.sim.is_done() {
+            let before = self.store.take();
+            self.end();
+            // An ended session's results are in the store already; one that ends only now
+            // (its last samples ran after the last progress record) is recorded here.
+            self.store = before;
+            if !matches!(recorded, SessionState::Finished | SessionState::Failed) {
+                self.record_end();
+            }
+        } else if resume.run_after {
+            self.set_running();
+        } else {
+            self.state = if recorded == SessionState::Created && self.sim.step_index() == 0 {
+                SessionState::Created
+            } else {
+                SessionState::Paused
+            };
+            self.publish();
+            if self.state != recorded {
+                self.record_state();
+            }
+        }
+        self.rebuilt_tx.send_replace(true);
+        tracing::info!(
+            session.id = %self.id,
+            session.step = self.sim.step_index(),
+            session.state = self.state.as_str(),
+            replay.s = started.elapsed().as_secs_f64(),
+            "session recovered"
+        );
+    }
+
+    /// Records the status after a move a client is answered for. A failure is logged, not
+    /// answered: the move happened, and a recovered session comes back at its last record.
+    fn record_state(&mut self) {
+        if let Some(store) = &self.store
+            && let Err(e) = store.record_state(&self.info_tx.borrow(), self.busy_s)
+        {
+            tracing::warn!(session.id = %self.id, error = %e, "session status not recorded");
+        }
+    }
+
+    fn record_progress(&mut self) {
+        self.last_progress = Instant::now();
+        let Some(store) = &self.store else { return };
+        match store.record_progress(&self.info_tx.borrow(), self.busy_s) {
+            Ok(()) => self.progress_failing = false,
+            Err(e) if !self.progress_failing => {
+                self.progress_failing = true;
+                tracing::warn!(session.id = %self.id, error = %e, "session progress not recorded");
+            }
+            Err(_) => {}
+        }
+    }
+
+    fn record_end(&mut self) {
+        let Some(store) = &self.store else { return };
+        let mut summary = self.sim.summary();
+        summary.wall_time_s = Some(self.busy_s);
+        let events = EventLog {
+            applied: self.sim.event_log().to_vec(),
+            pending: self.sim.pending_events(),
+        };
+        let summary = serde_json::to_string(&summary).expect("a summary serializes");
+        let events = serde_json::to_string(&events).expect("an event log serializes");
+        if let Err(e) = store.record_end(&self.info_tx.borrow(), self.busy_s, &summary, &events) {
+            tracing::warn!(session.id = %self.id, error = %e, "session results not recorded");
+        }
+    }
+
+    /// Journals an accepted event before it takes effect; when the store cannot take it,
+    /// nothing changes, a running session pauses (its next events could not be kept
+    /// either), and the client hears why.
+    fn journal(&mut self, step: u64, event: &Event) -> Result<(), SessionError> {
+        let Some(store) = &self.store else {
+            return Ok(());
+        };
+        match store.append_event(self.id, self.sim.step_index(), step, event) {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                tracing::warn!(session.id = %self.id, error = %e, "event refused: the store cannot record it");
+                if self.state == SessionState::Running {
+                    self.pause();
+                }
+                Err(SessionError::Storage(e.to_string()))
+            }
+        }
     }
 
     /// How long to block on the queue: zero while there is work to catch up on.
@@ -257,6 +422,7 @@ impl Actor {
         self.anchor = Some((Instant::now(), self.sim.step_index()));
         self.rtf_window.clear();
         self.publish_info();
+        self.record_state();
     }
 
     fn pause(&mut self) {
@@ -264,6 +430,7 @@ impl Actor {
         self.anchor = None;
         self.stop_at = None;
         self.publish();
+        self.record_state();
     }
 
     /// Steps for one slice of wall time (fast) or up to the pace (realtime).
@@ -316,6 +483,7 @@ impl Actor {
         self.anchor = None;
         self.stop_at = None;
         self.publish();
+        self.record_end();
     }
 
     fn publish(&mut self) {
@@ -524,6 +692,8 @@ impl Actor {
         if matches!(self.state, SessionState::Finished | SessionState::Failed) {
             return Err(conflict(format!("the session has {}", self.state.as_str())));
         }
+        self.sim.scenario().validate_event("event", &event)?;
+        self.journal(self.sim.step_index(), &event)?;
         let r = self.sim.apply_now(event);
         if let Ok(entries) = &r {
             forward_log(&self.events_tx, entries);
@@ -549,6 +719,7 @@ impl Actor {
             Some(at) => event_sample("at", at, ts, now, self.sim.total_steps())?,
         };
         if step > now {
+            self.journal(step, &event)?;
             self.sim.schedule(at, event)?;
             return Ok(InjectOutcome {
                 step,
@@ -635,6 +806,7 @@ impl Actor {
                 } else {
                     self.state = Paused;
                     self.publish();
+                    self.record_state();
                 }
             }
             ControlAction::RunUntil { t } => {
@@ -673,6 +845,7 @@ impl Actor {
                             self.rtf_window.clear();
                         }
                         self.publish_info();
+                        self.record_state();
                     }
                 }
             }

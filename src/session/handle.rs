@@ -173,6 +173,8 @@ pub struct SessionHandle {
     pub(super) downloads: Arc<AtomicUsize>,
     pub(super) max_subscribers: usize,
     pub(super) cancel: CancellationToken,
+    /// False while a session recovered from the store replays to where it was.
+    pub(super) rebuilt: watch::Receiver<bool>,
 }
 
 /// Counts one WebSocket subscriber while alive.
@@ -190,6 +192,24 @@ impl SessionHandle {
     /// Session id.
     pub fn id(&self) -> Uuid {
         self.id
+    }
+
+    /// Waits (at most `within`) until the session stands where it was: at once for a
+    /// session created here, after its replay for one recovered from the store.
+    pub async fn wait_rebuilt(&self, within: std::time::Duration) -> Result<(), SessionError> {
+        let mut rebuilt = self.rebuilt.clone();
+        match tokio::time::timeout(within, rebuilt.wait_for(|done| *done)).await {
+            Ok(Ok(_)) => Ok(()),
+            Ok(Err(_)) => Err(SessionError::Gone),
+            Err(_) => {
+                let info = self.info();
+                Err(SessionError::Rebuilding(format!(
+                    "the session is being rebuilt from the store by replaying its {} samples; \
+                     retry shortly",
+                    info.step
+                )))
+            }
+        }
     }
 
     /// The latest status (no round trip).

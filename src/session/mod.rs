@@ -7,12 +7,14 @@
 mod actor;
 mod handle;
 mod manager;
+mod store;
 mod sweeps;
 mod types;
 
 pub use actor::{FAST_NICE, REALTIME_NICE};
 pub use handle::{SessionHandle, SubscriberGuard, TELEMETRY_PIECE_ROWS, TelemetryCursor};
-pub use manager::{SessionLimits, SessionManager};
+pub use manager::{Recovered, SessionLimits, SessionManager};
+pub use store::{DATABASE_FILE, SCHEMA_VERSION, Store, StoreError};
 pub use sweeps::{
     RunCounts, SWEEP_NICE, Sweep, SweepError, SweepInfo, SweepLimits, SweepManager, SweepState,
 };

@@ -374,6 +374,12 @@ pub enum SessionError {
     /// The session has stopped.
     #[error("the session has stopped")]
     Gone,
+    /// A session recovered from the store is still replaying; retry.
+    #[error("{0}")]
+    Rebuilding(String),
+    /// The store could not record the request, so it was not applied.
+    #[error("{0}")]
+    Storage(String),
 }
 
 /// The one rule for naming followers (telemetry filters, stream subscriptions): every id

@@ -125,7 +125,7 @@ fn logs_to_a_pipe_carry_no_colour_codes() {
     let addr = listener.local_addr().unwrap();
     drop(listener);
     let mut child = Command::new(env!("CARGO_BIN_EXE_auvswarm"))
-        .args(["serve"])
+        .args(["serve", "--ephemeral"])
         .env("AUVSWARM_ADDR", addr.to_string())
         .env("RUST_LOG", "info")
         .env_remove("AUVSWARM_TOKEN")

@@ -123,7 +123,7 @@ async fn server_limits_say_the_same_through_the_api_and_the_session_layer() {
         max_duration_s: 20.0,
         ..Config::default()
     };
-    let manager = SessionManager::new(limits, Default::default(), Default::default());
+    let manager = SessionManager::new(limits, Default::default(), Default::default(), None);
     let direct = |duration_s: f64| {
         let mut scenario = preset("paper").unwrap();
         scenario.duration_s = duration_s;

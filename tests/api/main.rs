@@ -18,6 +18,7 @@ mod recording;
 mod replay;
 mod sessions;
 mod shutdown;
+mod store;
 mod stream;
 mod swarm;
 mod sweep_figures;

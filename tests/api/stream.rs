@@ -656,7 +656,7 @@ async fn deleting_the_session_closes_its_streams_normally() {
     let session = paper(&state, REALTIME, true);
     let mut ws = connect(&app, session.id(), "").await;
     next_of(&mut ws, "hello").await;
-    state.sessions().remove(session.id());
+    state.sessions().remove(session.id()).unwrap();
     let (code, reason) = close_code(&mut ws).await;
     assert_eq!(code, 1000, "{reason}");
     assert_eq!(reason, "session deleted");

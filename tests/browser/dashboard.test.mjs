@@ -80,7 +80,7 @@ async function waitFor(what, timeoutMs, probe) {
 
 function startServer(bin, port, token) {
   const out = [];
-  const child = spawn(bin, ['serve', '--addr', `127.0.0.1:${port}`], {
+  const child = spawn(bin, ['serve', '--ephemeral', '--addr', `127.0.0.1:${port}`], {
     env: { ...process.env, AUVSWARM_TOKEN: token, RUST_LOG: 'info', AUVSWARM_LOG_FORMAT: 'text' },
     stdio: ['ignore', 'pipe', 'pipe'],
   });

@@ -7,7 +7,7 @@ mod download;
 mod extract;
 pub mod wire;
 
-pub use extract::PathSession;
+pub use extract::{PathSession, PathSessionId};
 pub use wire::*;
 
 use axum::extract::{Path, State};
@@ -160,29 +160,30 @@ pub async fn list_sessions(State(state): State<AppState>) -> ApiJson<SessionList
     })
 }
 
-/// `GET /v1/sessions/{id}`.
+/// `GET /v1/sessions/{id}`: the status only, so a session recovered from the store is not
+/// rebuilt to answer it.
 pub async fn get_session(
-    PathSession(handle): PathSession,
+    State(state): State<AppState>,
+    PathSessionId(id): PathSessionId,
 ) -> Result<ApiJson<SessionResponse>, ApiError> {
-    Ok(ApiJson(SessionResponse {
-        session: handle.info(),
-    }))
+    let session = state.sessions().info(id).ok_or_else(|| no_session(id))?;
+    Ok(ApiJson(SessionResponse { session }))
 }
 
-/// `DELETE /v1/sessions/{id}`: stops the session and forgets it; 204.
+/// `DELETE /v1/sessions/{id}`: stops the session and forgets it, in the store too; 204.
 pub async fn delete_session(
     State(state): State<AppState>,
-    PathSession(handle): PathSession,
+    PathSessionId(id): PathSessionId,
 ) -> Result<StatusCode, ApiError> {
-    let id = handle.id();
-    let handle = state
-        .sessions()
-        .remove(id)
-        .ok_or_else(|| ApiError::new(ErrorCode::SessionNotFound, format!("no session {id}")))?;
+    let info = state.sessions().remove(id)?.ok_or_else(|| no_session(id))?;
     // The steps it ran stay in the steps counter after the session is gone.
-    state.session_metrics().retire(handle.info().step);
+    state.session_metrics().retire(info.step);
     tracing::info!(session.id = %id, "session deleted");
     Ok(StatusCode::NO_CONTENT)
+}
+
+fn no_session(id: Uuid) -> ApiError {
+    ApiError::new(ErrorCode::SessionNotFound, format!("no session {id}"))
 }
 
 /// `POST /v1/sessions/{id}/control`: the session after the move; 409 when illegal.

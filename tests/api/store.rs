@@ -1,0 +1,260 @@
+//! The store: sessions survive a restart of the server on the same data directory. Ended
+//! ones serve byte-identical results; paused and running ones come back where they were and,
+//! run to the end, match an uninterrupted run with the same events; deleted ones stay
+//! deleted; a store the server cannot trust stops it and is left as it was.
+
+use std::path::Path;
+
+use auvswarm::api::AppState;
+use auvswarm::config::Config;
+use serde_json::{Value, json};
+
+use crate::helpers::{TestApp, spawn_with_state};
+use crate::sessions::{control, create, get_json, id_of, paper_scenario, post_ok, wait_for};
+
+fn stored(dir: &Path) -> Config {
+    Config {
+        data_dir: dir.to_path_buf(),
+        ephemeral: false,
+        ..Config::default()
+    }
+}
+
+async fn start(dir: &Path) -> TestApp {
+    spawn_with_state(AppState::open(stored(dir)).expect("the store opens")).await
+}
+
+async fn bytes(app: &TestApp, path: &str) -> Vec<u8> {
+    let r = app.get(path).await;
+    assert_eq!(r.status(), 200, "{path}");
+    r.bytes().await.unwrap().to_vec()
+}
+
+/// Everything a finished session serves, byte for byte.
+async fn results(app: &TestApp, id: &str) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    for part in [
+        "",
+        "/summary",
+        "/events",
+        "/telemetry",
+        "/telemetry?format=csv",
+        "/export",
+        "/recording.mcap",
+        "/topology",
+    ] {
+        let path = format!("/v1/sessions/{id}{part}");
+        let body = bytes(app, &path).await;
+        out.push((path, body));
+    }
+    out
+}
+
+/// A short paper run with events injected three ways: before the start (scheduled), while
+/// paused (now) and a formation change through the assignment route.
+async fn session_with_events(app: &TestApp) -> String {
+    let scenario = paper_scenario(app, 8.0, true).await;
+    let id = id_of(
+        &create(
+            app,
+            &json!({"scenario": scenario, "mode": "fast", "autostart": false}),
+        )
+        .await,
+    );
+    let events = format!("/v1/sessions/{id}/events");
+    post_ok(
+        app,
+        &events,
+        &json!({"kind": "comm_loss", "vehicle": 4, "at": 5.0}),
+    )
+    .await;
+    let r = control(app, &id, json!({"action": "step", "steps": 150})).await;
+    assert_eq!(r.status(), 200);
+    post_ok(app, &events, &json!({"kind": "clear_fault", "vehicle": 1})).await;
+    post_ok(
+        app,
+        &events,
+        &json!({"kind": "recompute_topology", "at": 2.5}),
+    )
+    .await;
+    id
+}
+
+#[tokio::test]
+async fn ended_sessions_come_back_byte_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let app = start(dir.path()).await;
+    let id = session_with_events(&app).await;
+    assert_eq!(
+        control(&app, &id, json!({"action": "resume"}))
+            .await
+            .status(),
+        200
+    );
+    wait_for(&app, &id, &["finished"]).await;
+    let before = results(&app, &id).await;
+    let list_before = bytes(&app, "/v1/sessions").await;
+    app.shutdown().await.unwrap();
+
+    let app = start(dir.path()).await;
+    // Listed from the store alone, before anything rebuilds it.
+    assert_eq!(bytes(&app, "/v1/sessions").await, list_before);
+    let after = results(&app, &id).await;
+    for ((path, a), (_, b)) in before.iter().zip(&after) {
+        assert!(
+            a == b,
+            "{path} differs after the restart:\n{}\n{}",
+            String::from_utf8_lossy(&a[..a.len().min(400)]),
+            String::from_utf8_lossy(&b[..b.len().min(400)])
+        );
+    }
+    app.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn paused_and_running_sessions_resume_where_they_were() {
+    let dir = tempfile::tempdir().unwrap();
+    let app = start(dir.path()).await;
+    let paused = session_with_events(&app).await;
+    // A real-time session, stopped by the restart mid-run.
+    let scenario = paper_scenario(&app, 6.0, true).await;
+    let running = id_of(
+        &create(
+            &app,
+            &json!({"scenario": scenario, "mode": {"kind": "realtime", "speed": 4}}),
+        )
+        .await,
+    );
+    let r = app
+        .post_json(
+            &format!("/v1/sessions/{running}/events"),
+            &json!({"kind": "actuator_fault", "vehicle": 2, "health": [0.5, 1, 1, 1, 1, 1]}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let accepted: Value = r.json().await.unwrap();
+    let accepted_step = accepted["step"].as_u64().unwrap();
+    app.shutdown().await.unwrap();
+
+    let app = start(dir.path()).await;
+    let p = get_json(&app, &format!("/v1/sessions/{paused}")).await;
+    assert_eq!(p["session"]["state"], "paused");
+    assert_eq!(p["session"]["step"], 150);
+    let r = get_json(&app, &format!("/v1/sessions/{running}")).await;
+    assert_eq!(r["session"]["state"], "paused", "{r}");
+    assert!(r["session"]["step"].as_u64().unwrap() >= accepted_step);
+    // Rebuilt on demand: its state is the one recorded.
+    let state = get_json(&app, &format!("/v1/sessions/{paused}/state")).await;
+    assert_eq!(state["state"]["step"], 150, "{state}");
+
+    for id in [&paused, &running] {
+        assert_eq!(
+            control(&app, id, json!({"action": "resume"}))
+                .await
+                .status(),
+            200
+        );
+        if id == &running {
+            let r = control(&app, id, json!({"action": "speed", "speed": 1000})).await;
+            assert_eq!(r.status(), 200);
+        }
+        wait_for(&app, id, &["finished"]).await;
+        // An uninterrupted run with the same events: the export, replayed.
+        let export = get_json(&app, &format!("/v1/sessions/{id}/export")).await;
+        let mut export = export;
+        export["mode"] = json!("fast");
+        let fresh = id_of(&create(&app, &export).await);
+        wait_for(&app, &fresh, &["finished"]).await;
+        for part in ["/telemetry?format=csv", "/events"] {
+            let a = bytes(&app, &format!("/v1/sessions/{id}{part}")).await;
+            let b = bytes(&app, &format!("/v1/sessions/{fresh}{part}")).await;
+            assert!(
+                a == b,
+                "{part} of recovered session {id} differs from a fresh run"
+            );
+        }
+    }
+    app.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn deleted_sessions_stay_deleted_and_new_ids_follow_the_old_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let app = start(dir.path()).await;
+    let scenario = paper_scenario(&app, 2.0, false).await;
+    let body = json!({"scenario": scenario, "mode": "fast", "autostart": false});
+    let kept = id_of(&create(&app, &body).await);
+    let gone = id_of(&create(&app, &body).await);
+    let r = app
+        .client
+        .delete(app.url(&format!("/v1/sessions/{gone}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    app.shutdown().await.unwrap();
+
+    let app = start(dir.path()).await;
+    assert_eq!(app.get(&format!("/v1/sessions/{gone}")).await.status(), 404);
+    let later = id_of(&create(&app, &body).await);
+    let list = get_json(&app, "/v1/sessions").await;
+    let ids: Vec<&str> = list["sessions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["id"].as_str().unwrap())
+        .collect();
+    assert_eq!(ids, [kept.as_str(), later.as_str()], "creation order kept");
+    let s = get_json(&app, &format!("/v1/sessions/{kept}")).await;
+    assert_eq!(s["session"]["state"], "created");
+    // A dormant session deleted without being rebuilt.
+    let r = app
+        .client
+        .delete(app.url(&format!("/v1/sessions/{kept}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    app.shutdown().await.unwrap();
+    let app = start(dir.path()).await;
+    let list = get_json(&app, "/v1/sessions").await;
+    assert_eq!(list["sessions"].as_array().unwrap().len(), 1, "{list}");
+    app.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn a_store_the_server_cannot_trust_stops_it_untouched() {
+    // A newer schema.
+    let dir = tempfile::tempdir().unwrap();
+    drop(AppState::open(stored(dir.path())).unwrap());
+    let db = dir.path().join(auvswarm::session::DATABASE_FILE);
+    {
+        let c = rusqlite::Connection::open(&db).unwrap();
+        c.pragma_update(None, "user_version", 99).unwrap();
+    }
+    let before = std::fs::read(&db).unwrap();
+    let e = AppState::open(stored(dir.path())).err().expect("refused");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("schema version 99") && msg.contains("newer"),
+        "{msg}"
+    );
+    assert_eq!(std::fs::read(&db).unwrap(), before, "left untouched");
+
+    // Not a database at all.
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join(auvswarm::session::DATABASE_FILE);
+    let junk = vec![0x5au8; 8192];
+    std::fs::write(&db, &junk).unwrap();
+    let e = AppState::open(stored(dir.path())).err().expect("refused");
+    let msg = e.to_string();
+    assert!(msg.contains("left untouched"), "{msg}");
+    assert_eq!(std::fs::read(&db).unwrap(), junk);
+
+    // Held by another server.
+    let dir = tempfile::tempdir().unwrap();
+    let first = AppState::open(stored(dir.path())).unwrap();
+    let e = AppState::open(stored(dir.path())).err().expect("refused");
+    assert!(e.to_string().contains("another auvswarm server"), "{e}");
+    drop(first);
+}
