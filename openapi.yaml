@@ -306,7 +306,9 @@ paths:
         option at its default; its errors name the field as written (`followers[2].slot`).
 
         Limits (server flags, defaults in the README): more sessions than `max_sessions` is 429
-        `too_many_requests`; more followers than `max_followers` or a longer `duration_s` than
+        `too_many_requests`, and so is a session whose telemetry (the most rows its run can
+        keep) does not fit in the server's `max_telemetry_bytes` budget once ended sessions
+        nobody reads have been unloaded (both with `Retry-After`); more followers than `max_followers` or a longer `duration_s` than
         `max_duration_s` is 422 `invalid_input` naming the field (`followers` for a swarm
         preset, `preset.followers` for the others); a run of more than 50000000
         samples (`duration_s / ts_s`) is 422 naming `ts_s` when the sample time is below the

@@ -10,7 +10,15 @@
 //!   `api/sweeps/paper-seeds.json` keeps every sweep thread busy; each session should keep
 //!   its real-time factor at or above 0.99.
 //!
-//! `cargo bench --bench server_load` runs all four; `cargo bench --bench server_load --
+//! * `journal`: N real-time paper sessions (default 100) while events are injected into
+//!   them at 20/s: every injection is journaled with `synchronous=FULL` before its answer,
+//!   so its latency is the cost of durability; the sessions should keep their real-time factor;
+//! * `recovery`: 100 finished and 20 running paper sessions in a store, the server stopped
+//!   and started again on it: time until it answers with every session listed, until the
+//!   running ones are rebuilt by replay, and the first read of a finished one (its replay).
+//!
+//! Every server here keeps a store (in a temporary directory), as `auvswarm serve` does.
+//! `cargo bench --bench server_load` runs every phase; `cargo bench --bench server_load --
 //! latency` one. `LOAD_SECS` (default 30) sets each phase's length and `LOAD_SESSIONS` the
 //! session count of the first. Figures are printed, not asserted: this is a measuring
 //! program, and the goals in the README are checked against what it prints.
@@ -39,10 +47,21 @@ struct Server {
     addr: SocketAddr,
     stop: Option<oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
+    /// The store's directory, removed when the last server on it is gone.
+    _data: Option<std::sync::Arc<tempfile::TempDir>>,
 }
 
 impl Server {
+    /// A server with a store of its own.
     fn start(config: Config) -> Server {
+        let data = std::sync::Arc::new(tempfile::tempdir().expect("a temporary data directory"));
+        Server::start_on(config, data)
+    }
+
+    /// A server on the store in `data` (a restart when another one used it before).
+    fn start_on(mut config: Config, data: std::sync::Arc<tempfile::TempDir>) -> Server {
+        config.ephemeral = false;
+        config.data_dir = data.path().to_path_buf();
         let (addr_tx, addr_rx) = std::sync::mpsc::channel();
         let (stop_tx, stop_rx) = oneshot::channel::<()>();
         let thread = std::thread::spawn(move || {
@@ -65,7 +84,15 @@ impl Server {
             addr: addr_rx.recv().expect("server address"),
             stop: Some(stop_tx),
             thread: Some(thread),
+            _data: Some(data),
         }
+    }
+
+    /// Stops the server and hands back its store's directory.
+    fn stop(mut self) -> std::sync::Arc<tempfile::TempDir> {
+        let data = self._data.take().expect("a store");
+        drop(self);
+        data
     }
 
     fn url(&self, path: &str) -> String {
@@ -248,6 +275,160 @@ async fn real_time_sessions(
     )
 }
 
+/// N real-time paper sessions while events are injected into them at 20/s, round robin:
+/// the injections' latency (each is on disk before its answer) and the sessions' figures.
+async fn journal_phase(n: usize, secs: u64) {
+    const RATE: u64 = 20;
+    let server = Server::start(config(n + 8));
+    let client = reqwest::Client::new();
+    let injector = {
+        let client = client.clone();
+        let list = server.url("/v1/sessions");
+        let base = server.url("");
+        tokio::spawn(async move {
+            // Once every session exists (the measurement's own creation comes first).
+            tokio::time::sleep(Duration::from_secs(3)).await;
+            let v: Value = client.get(list).send().await.unwrap().json().await.unwrap();
+            let ids: Vec<String> = v["sessions"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| s["id"].as_str().unwrap().to_owned())
+                .collect();
+            let period = Duration::from_micros(1_000_000 / RATE);
+            let start = tokio::time::Instant::now();
+            let mut lat = Vec::new();
+            let mut errors = 0;
+            for i in 0..RATE * secs {
+                tokio::time::sleep_until(start + period * i as u32).await;
+                let id = &ids[i as usize % ids.len()];
+                // Alternating, so no session's fault state keeps growing.
+                let event = if i % 2 == 0 {
+                    json!({"kind": "actuator_fault", "vehicle": 2, "health": [0.9, 1, 1, 1, 1, 1]})
+                } else {
+                    json!({"kind": "clear_fault", "vehicle": 2})
+                };
+                let at = Instant::now();
+                let r = client
+                    .post(format!("{base}/v1/sessions/{id}/events"))
+                    .json(&event)
+                    .send()
+                    .await;
+                lat.push(at.elapsed().as_secs_f64() * 1e3);
+                if !r.is_ok_and(|r| r.status() == 200) {
+                    errors += 1;
+                }
+            }
+            lat.sort_by(f64::total_cmp);
+            (lat, errors)
+        })
+    };
+    let figures = real_time_sessions(&client, &server, n, secs + 3).await;
+    let (lat, errors) = injector.await.unwrap();
+    println!(
+        "journal: {figures}; meanwhile {} events injected at {RATE}/s ({errors} errors), each \
+         journaled with synchronous=FULL before its answer: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        lat.len(),
+        percentile(&lat, 50.0),
+        percentile(&lat, 99.0),
+        lat[lat.len() - 1],
+    );
+}
+
+/// 100 finished and 20 running paper sessions in a store; the server restarted on it.
+async fn recovery_phase() {
+    const FINISHED: usize = 100;
+    const RUNNING: usize = 20;
+    const RUN_FOR: Duration = Duration::from_secs(10);
+    let server = Server::start(config(FINISHED + RUNNING + 8));
+    let client = reqwest::Client::new();
+    let build = Instant::now();
+    let mut finished = Vec::new();
+    for _ in 0..FINISHED {
+        finished.push(create(&client, &server, json!({"preset": "paper", "mode": "fast"})).await);
+    }
+    for id in &finished {
+        let deadline = Instant::now() + Duration::from_secs(600);
+        while info(&client, &server, id).await["state"] != "finished" {
+            assert!(Instant::now() < deadline, "session {id} did not finish");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+    let mut running = Vec::new();
+    for _ in 0..RUNNING {
+        running.push(
+            create(
+                &client,
+                &server,
+                json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}}),
+            )
+            .await,
+        );
+    }
+    tokio::time::sleep(RUN_FOR).await;
+    let mut steps = 0;
+    for id in &running {
+        steps += info(&client, &server, id).await["step"].as_u64().unwrap();
+    }
+    let built_in = build.elapsed().as_secs_f64();
+    let data = server.stop();
+    let store_bytes: u64 = std::fs::read_dir(data.path())
+        .unwrap()
+        .filter_map(|e| e.ok()?.metadata().ok())
+        .map(|m| m.len())
+        .sum();
+
+    let restart = Instant::now();
+    let server = Server::start_on(config(FINISHED + RUNNING + 8), data);
+    let listed: Value = client
+        .get(server.url("/v1/sessions"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let answering = restart.elapsed().as_secs_f64();
+    let count = listed["sessions"].as_array().unwrap().len();
+    assert_eq!(count, FINISHED + RUNNING, "every session listed");
+    for id in &running {
+        // 503 `busy` while a long replay runs; the bound is generous.
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            let r = client
+                .get(server.url(&format!("/v1/sessions/{id}/state")))
+                .send()
+                .await
+                .unwrap();
+            if r.status() == 200 {
+                break;
+            }
+            assert!(Instant::now() < deadline, "session {id} was not rebuilt");
+        }
+    }
+    let rebuilt = restart.elapsed().as_secs_f64();
+    let first = Instant::now();
+    let r = client
+        .get(server.url(&format!("/v1/sessions/{}/summary", finished[0])))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
+    let lazy = first.elapsed().as_secs_f64();
+    let simulated = info(&client, &server, &finished[0]).await["t"]
+        .as_f64()
+        .unwrap();
+    println!(
+        "recovery: {FINISHED} finished and {RUNNING} running paper sessions (built in \
+         {built_in:.1} s; the running ones {:.1} s in on average; store {:.1} MB): after a \
+         restart every session listed in {answering:.3} s, the running ones rebuilt by replay \
+         and back paused in {rebuilt:.3} s, the first read of a finished one (its replay, \
+         {simulated} s simulated) {lazy:.3} s",
+        steps as f64 / RUNNING as f64 * 0.01,
+        store_bytes as f64 / 1e6,
+    );
+}
+
 /// One real-time session, 200 subscribers at 20 Hz: frames per client and lag counters.
 async fn stream_phase(secs: u64) {
     const CLIENTS: usize = 200;
@@ -426,6 +607,12 @@ fn main() {
         }
         if wants("sweep") {
             sweep_phase(env_u64("LOAD_SWEEP_SESSIONS", 20) as usize, secs.min(20)).await;
+        }
+        if wants("journal") {
+            journal_phase(n, secs.min(20)).await;
+        }
+        if wants("recovery") {
+            recovery_phase().await;
         }
     });
 }

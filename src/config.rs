@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::session::{SessionLimits, SweepLimits};
+use crate::session::{Retention, SessionLimits, SweepLimits};
 
 /// Default listen address: loopback only, so a bare `cargo run` never exposes the service.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
@@ -153,6 +153,21 @@ pub struct Config {
     #[arg(long, env = "AUVSWARM_SWEEP_WORKERS", default_value_t = SweepLimits::default().workers)]
     pub sweep_workers: usize,
 
+    /// Bytes of kept telemetry all loaded sessions together may reserve; a session that
+    /// cannot fit (after ended ones are unloaded) is 429.
+    #[arg(long, env = "AUVSWARM_MAX_TELEMETRY_BYTES", default_value_t = SessionLimits::default().max_telemetry_bytes)]
+    pub max_telemetry_bytes: u64,
+
+    /// How long ended sessions are kept: `forever`, a count (`500`: the latest 500) or an
+    /// age (`90s`, `30m`, `12h`, `7d`); expired ones are deleted, from the store too.
+    #[arg(long, env = "AUVSWARM_RETAIN_FINISHED", default_value = "7d", value_parser = parse_retention)]
+    pub retain_finished: Retention,
+
+    /// Seconds an ended session may go unread before it is unloaded from memory (with a
+    /// store: it stays listed and is rebuilt by replay when asked for).
+    #[arg(long, env = "AUVSWARM_UNLOAD_IDLE_SECS", default_value_t = SessionLimits::default().unload_idle_secs)]
+    pub unload_idle_secs: f64,
+
     /// Directory of the store: sessions, their journal and results survive a restart there.
     #[arg(long, env = "AUVSWARM_DATA_DIR", default_value = DEFAULT_DATA_DIR)]
     pub data_dir: PathBuf,
@@ -199,6 +214,9 @@ impl Default for Config {
             max_sweeps_kept: SweepLimits::default().max_kept,
             max_sweep_follower_samples: SweepLimits::default().max_follower_samples,
             sweep_workers: SweepLimits::default().workers,
+            max_telemetry_bytes: SessionLimits::default().max_telemetry_bytes,
+            retain_finished: SessionLimits::default().retain_finished,
+            unload_idle_secs: SessionLimits::default().unload_idle_secs,
             data_dir: PathBuf::from(DEFAULT_DATA_DIR),
             ephemeral: true,
             resume_running: false,
@@ -236,6 +254,9 @@ impl Config {
             max_duration_s: self.max_duration_s,
             max_samples_kept: self.max_samples_kept,
             max_subscribers: self.max_subscribers,
+            max_telemetry_bytes: self.max_telemetry_bytes,
+            retain_finished: self.retain_finished,
+            unload_idle_secs: self.unload_idle_secs,
         }
     }
 
@@ -266,6 +287,11 @@ impl Config {
 
 /// An origin as browsers send it (`scheme://host[:port]`), or `*`; refused at startup
 /// rather than silently dropped by the CORS layer.
+/// `--retain-finished`: the rule lives with [`Retention`].
+fn parse_retention(s: &str) -> Result<Retention, String> {
+    s.parse()
+}
+
 fn parse_origin(s: &str) -> Result<String, String> {
     let s = s.trim();
     if s == "*" {
@@ -323,6 +349,7 @@ mod tests {
         assert_eq!(parsed.max_samples_kept, default.max_samples_kept);
         assert_eq!(parsed.sweep_limits(), default.sweep_limits());
         assert_eq!(parsed.data_dir, default.data_dir);
+        assert_eq!(parsed.session_limits(), default.session_limits());
         assert_eq!(parsed.resume_running, default.resume_running);
         // The one intended difference: the binary keeps a store, the library default does not.
         assert!(!parsed.ephemeral && default.ephemeral);

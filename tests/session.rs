@@ -154,7 +154,7 @@ async fn control_state_machine_and_injection() {
         Err(SessionError::Conflict(_))
     ));
     assert!(m.remove(h.id()).unwrap().is_some());
-    assert!(m.get(h.id()).is_none());
+    assert!(matches!(m.get(h.id()), Err(SessionError::NotFound)));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -222,6 +222,7 @@ async fn limits_are_enforced() {
         max_duration_s: 50.0,
         max_samples_kept: 100,
         max_subscribers: 1,
+        ..SessionLimits::default()
     });
     let req = |s| CreateSession {
         scenario: s,

@@ -264,6 +264,18 @@ impl IntoResponse for ApiError {
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/json"),
         );
+        // The one place a retry is timed: a full server frees room as sessions end, a busy
+        // session within moments.
+        let retry_after = match self.code {
+            ErrorCode::TooManyRequests => Some("5"),
+            ErrorCode::Busy => Some("1"),
+            _ => None,
+        };
+        if let Some(secs) = retry_after {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static(secs));
+        }
         if self.code == ErrorCode::Unauthorized {
             response
                 .headers_mut()
@@ -293,6 +305,7 @@ mod tests {
             ErrorCode::Internal,
             ErrorCode::Timeout,
             ErrorCode::SessionGone,
+            ErrorCode::InsufficientStorage,
         ] {
             assert_eq!(ErrorCode::for_status(code.status()), code, "{code:?}");
         }

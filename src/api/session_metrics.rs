@@ -96,6 +96,45 @@ impl Collector for AtScrape {
                 .map(|st| (st.as_str(), sweeps.get(st).copied().unwrap_or(0))),
         )?;
 
+        let usage = self.sessions.budget_usage();
+        gauge(
+            &mut encoder,
+            "auvswarm_telemetry_budget_bytes",
+            "The server's budget for kept telemetry (--max-telemetry-bytes).",
+            usage.budget as i64,
+        )?;
+        gauge(
+            &mut encoder,
+            "auvswarm_telemetry_reserved_bytes",
+            "Kept telemetry reserved by the loaded sessions: what their runs can keep at most.",
+            usage.reserved as i64,
+        )?;
+        by_state(
+            &mut encoder,
+            "auvswarm_sessions_residency",
+            "Sessions loaded in memory, and ones in the store only (rebuilt by replay when asked for).",
+            [("loaded", usage.loaded), ("dormant", usage.dormant)].into_iter(),
+        )?;
+        for (name, help, value) in [
+            (
+                "auvswarm_sessions_unloaded",
+                "Ended sessions unloaded from memory to the store (idle, or to make room).",
+                usage.unloaded_total,
+            ),
+            (
+                "auvswarm_sessions_expired",
+                "Ended sessions deleted by the retention (--retain-finished).",
+                usage.expired_total,
+            ),
+        ] {
+            ConstCounter::new(value).encode(encoder.encode_descriptor(
+                name,
+                help,
+                None,
+                MetricType::Counter,
+            )?)?;
+        }
+
         let sessions = self.sessions.list();
         let live: u64 = sessions.iter().map(|s| s.step).sum();
         let steps = ConstCounter::new(live + self.retired.retired_steps.load(Ordering::Relaxed));

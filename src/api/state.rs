@@ -15,6 +15,9 @@ use super::session_metrics::{AtScrape, SessionMetrics};
 use crate::config::Config;
 use crate::session::{Recovered, SessionManager, Store, StoreError, SweepManager};
 
+/// How often ended sessions are checked for retention and idleness.
+const HOUSEKEEPING_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// Shared, cheaply cloned server state.
 #[derive(Clone)]
 pub struct AppState {
@@ -45,6 +48,7 @@ impl AppState {
             Some(Arc::new(Store::open(&config.data_dir)?))
         };
         let state = Self::with_store(config, store);
+        state.sessions().spawn_housekeeping(HOUSEKEEPING_EVERY);
         let started = std::time::Instant::now();
         let Recovered {
             sessions,

@@ -262,6 +262,11 @@ impl SessionHandle {
         })
     }
 
+    /// Telemetry downloads in flight now.
+    pub fn downloads_in_flight(&self) -> usize {
+        self.downloads.load(Ordering::Acquire)
+    }
+
     /// Subscribers connected now.
     pub fn subscriber_count(&self) -> usize {
         self.subscribers.load(Ordering::Acquire)

@@ -5,7 +5,7 @@
 //! replay (in their own thread) the first time anything asks for more than that.
 
 use std::collections::{BTreeMap, HashMap};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, RwLock};
 
 use serde::{Deserialize, Serialize};
@@ -32,6 +32,14 @@ pub struct SessionLimits {
     pub max_samples_kept: usize,
     /// WebSocket subscribers per session.
     pub max_subscribers: usize,
+    /// Bytes of kept telemetry all loaded sessions together may reserve (each reserves
+    /// what its run can keep at most, when it is created or rebuilt).
+    pub max_telemetry_bytes: u64,
+    /// How long ended sessions are kept before they expire (deleted, in the store too).
+    pub retain_finished: Retention,
+    /// Seconds an ended session may sit unread before it is unloaded from memory (back to
+    /// the store, rebuilt by replay when asked for again); needs a store.
+    pub unload_idle_secs: f64,
 }
 
 impl Default for SessionLimits {
@@ -42,8 +50,84 @@ impl Default for SessionLimits {
             max_duration_s: 3600.0,
             max_samples_kept: 200_000,
             max_subscribers: 256,
+            max_telemetry_bytes: 8 << 30,
+            retain_finished: Retention::Age(7.0 * 86_400.0),
+            unload_idle_secs: 60.0,
         }
     }
+}
+
+/// How long ended (finished or failed) sessions are kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Retention {
+    /// Until deleted.
+    Forever,
+    /// The most recently ended N; older ones expire.
+    Count(usize),
+    /// Each for this many seconds after it ended.
+    Age(f64),
+}
+
+impl std::str::FromStr for Retention {
+    type Err = String;
+
+    /// `forever`, a count (`500`), or an age with a unit: `90s`, `30m`, `12h`, `7d`.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let t = text.trim();
+        if t == "forever" {
+            return Ok(Retention::Forever);
+        }
+        if let Ok(n) = t.parse::<usize>() {
+            return Ok(Retention::Count(n));
+        }
+        let unit = match t.chars().last() {
+            Some('s') => 1.0,
+            Some('m') => 60.0,
+            Some('h') => 3600.0,
+            Some('d') => 86_400.0,
+            _ => f64::NAN,
+        };
+        let number = t.get(..t.len().saturating_sub(1)).unwrap_or("");
+        match number.parse::<f64>() {
+            Ok(v) if unit.is_finite() && v.is_finite() && v > 0.0 => Ok(Retention::Age(v * unit)),
+            _ => Err(format!(
+                "{text:?}: give `forever`, a count of sessions (500), or an age such as 90s, 30m, 12h or 7d"
+            )),
+        }
+    }
+}
+
+/// Bytes one kept telemetry row takes (a fixed-size record: no heap parts).
+pub const TELEMETRY_ROW_BYTES: u64 = std::mem::size_of::<crate::core::sim::VehicleState>() as u64;
+
+/// The most telemetry a run can keep, in bytes: one row per follower every `every`
+/// samples, at most `max_rows` (already bounded by the server's `max_samples_kept`), in a
+/// row buffer that grows by doubling (so its capacity is the next power of two).
+fn telemetry_reservation(sim: &crate::core::sim::Simulation) -> u64 {
+    let sc = sim.scenario();
+    let samples = sim.total_steps() / u64::from(sc.telemetry.every.max(1)) + 1;
+    let rows = samples.saturating_mul(sc.followers.len() as u64);
+    let cap = if sc.telemetry.max_rows == 0 {
+        u64::MAX
+    } else {
+        sc.telemetry.max_rows as u64
+    };
+    rows.min(cap)
+        .checked_next_power_of_two()
+        .unwrap_or(u64::MAX)
+        .saturating_mul(TELEMETRY_ROW_BYTES)
+}
+
+/// Milliseconds since the Unix epoch (ends and last reads; 0 = never).
+fn unix_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as u64)
+}
+
+fn bytes_text(b: u64) -> String {
+    format!("{:.1} MB", b as f64 / 1e6)
 }
 
 /// The registry of sessions.
@@ -59,21 +143,81 @@ struct ManagerInner {
     sessions: RwLock<HashMap<Uuid, (u64, Entry)>>,
     next_ordinal: AtomicUsize,
     store: Option<Arc<Store>>,
+    unloaded: AtomicU64,
+    expired: AtomicU64,
 }
 
 /// A registered session: live (its actor runs), or dormant (in the store only, until asked for).
 enum Entry {
-    Live(SessionHandle),
+    Live(Live),
     Dormant(Box<StoredSession>),
+}
+
+/// A loaded session and its bookkeeping.
+struct Live {
+    handle: SessionHandle,
+    /// Telemetry bytes it reserved from the budget.
+    reserved: u64,
+    /// When it was last asked for (Unix ms).
+    last_used: AtomicU64,
+    /// When it was first seen ended (Unix ms; 0 = not yet).
+    ended_at: AtomicU64,
+}
+
+impl Live {
+    fn new(handle: SessionHandle, reserved: u64, ended_at: u64) -> Live {
+        Live {
+            handle,
+            reserved,
+            last_used: AtomicU64::new(unix_ms()),
+            ended_at: AtomicU64::new(ended_at),
+        }
+    }
+}
+
+fn ended(state: SessionState) -> bool {
+    matches!(state, SessionState::Finished | SessionState::Failed)
 }
 
 impl Entry {
     fn info(&self) -> SessionInfo {
         match self {
-            Entry::Live(h) => h.info(),
+            Entry::Live(l) => l.handle.info(),
             Entry::Dormant(s) => s.info.clone(),
         }
     }
+
+    fn reserved(&self) -> u64 {
+        match self {
+            Entry::Live(l) => l.reserved,
+            Entry::Dormant(_) => 0,
+        }
+    }
+
+    /// When it ended (Unix ms), if it has.
+    fn ended_at(&self) -> Option<u64> {
+        match self {
+            Entry::Live(l) => Some(l.ended_at.load(Ordering::Relaxed)).filter(|&t| t > 0),
+            Entry::Dormant(s) => ended(s.info.state).then_some(s.updated_ms),
+        }
+    }
+}
+
+/// The telemetry budget as `/metrics` shows it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BudgetUsage {
+    /// The budget, bytes.
+    pub budget: u64,
+    /// Reserved by loaded sessions, bytes.
+    pub reserved: u64,
+    /// Sessions loaded in memory.
+    pub loaded: usize,
+    /// Sessions in the store only (rebuilt by replay when asked for).
+    pub dormant: usize,
+    /// Ended sessions unloaded from memory since the start.
+    pub unloaded_total: u64,
+    /// Ended sessions expired by the retention since the start.
+    pub expired_total: u64,
 }
 
 /// What recovery found in the store.
@@ -102,6 +246,8 @@ impl SessionManager {
                 sessions: RwLock::new(HashMap::new()),
                 next_ordinal: AtomicUsize::new(0),
                 store,
+                unloaded: AtomicU64::new(0),
+                expired: AtomicU64::new(0),
             }),
         }
     }
@@ -131,39 +277,58 @@ impl SessionManager {
             }
         }
         for id in wake {
-            self.wake(id, resume_running);
+            if let Err(e) = self.wake(id, resume_running) {
+                tracing::warn!(session.id = %id, error = %e, "a running session stays in the store until asked for");
+            }
         }
         Ok(report)
     }
 
     /// Rebuilds a dormant session by replay (in its own thread); None when it is not dormant
     /// or cannot be rebuilt (logged: a scenario this build no longer accepts).
-    fn wake(&self, id: Uuid, run_after: bool) -> Option<SessionHandle> {
+    fn wake(&self, id: Uuid, run_after: bool) -> Result<SessionHandle, SessionError> {
         let mut map = self.inner.sessions.write().expect("registry lock");
-        let (_, entry) = map.get_mut(&id)?;
-        let stored = match entry {
-            Entry::Live(h) => return Some(h.clone()),
-            Entry::Dormant(s) => s,
+        let stored = match map.get(&id) {
+            None => return Err(SessionError::NotFound),
+            Some((_, Entry::Live(l))) => return Ok(l.handle.clone()),
+            Some((_, Entry::Dormant(s))) => s.clone(),
         };
-        match self.rebuild(stored, run_after) {
-            Ok(handle) => {
-                *entry = Entry::Live(handle.clone());
-                Some(handle)
-            }
-            Err(e) => {
-                tracing::error!(session.id = %id, error = %e, "a stored session cannot be rebuilt");
-                None
-            }
-        }
+        let (sim, reserved) = self.replayable(&stored).inspect_err(|e| {
+            tracing::error!(session.id = %id, error = %e, "a stored session cannot be rebuilt");
+        })?;
+        self.make_room(&mut map, id, reserved)?;
+        let ended_at = if ended(stored.info.state) {
+            stored.updated_ms
+        } else {
+            0
+        };
+        let handle = self.rebuild(&stored, sim, run_after)?;
+        let slot = map.get_mut(&id).expect("held under the lock");
+        slot.1 = Entry::Live(Live::new(handle.clone(), reserved, ended_at));
+        Ok(handle)
     }
 
-    fn rebuild(&self, s: &StoredSession, run_after: bool) -> Result<SessionHandle, SessionError> {
+    /// A stored session's simulation with its journal scheduled, and its reservation.
+    fn replayable(
+        &self,
+        s: &StoredSession,
+    ) -> Result<(crate::core::sim::Simulation, u64), SessionError> {
         let mut sim = crate::core::sim::Simulation::new(s.scenario.clone(), None)?;
         let ts = sim.sample_time();
         // In the order they were accepted: at a shared sample that is the order they applied.
         for (step, event) in &s.events {
             sim.schedule(Some(*step as f64 * ts), event.clone())?;
         }
+        let reserved = telemetry_reservation(&sim);
+        Ok((sim, reserved))
+    }
+
+    fn rebuild(
+        &self,
+        s: &StoredSession,
+        sim: crate::core::sim::Simulation,
+        run_after: bool,
+    ) -> Result<SessionHandle, SessionError> {
         let run_after = run_after && s.info.state == SessionState::Running;
         // Shown until the replay is done: where it will stand, not where it was.
         let mut info = s.info.clone();
@@ -239,6 +404,17 @@ impl SessionManager {
             injected.push((step, e.event));
         }
         let id = Uuid::new_v4();
+        let reserved = telemetry_reservation(&sim);
+        // Held from the checks to the insertion, so two creations cannot both take the
+        // last of the budget or the last session slot.
+        let mut map = self.inner.sessions.write().expect("registry lock");
+        if map.len() >= limits.max_sessions {
+            return Err(SessionError::LimitReached(format!(
+                "at most {} sessions",
+                limits.max_sessions
+            )));
+        }
+        self.make_room(&mut map, id, reserved)?;
         let ordinal = self.inner.next_ordinal.fetch_add(1, Ordering::Relaxed) as u64;
         // Recorded before the answer and before the first step, so that the progress
         // records of a running session always find their row.
@@ -266,18 +442,201 @@ impl SessionManager {
             &self.inner.tracker,
         )
         .inspect_err(|_| self.forget_stored(id))?;
-        let mut map = self.inner.sessions.write().expect("registry lock");
-        if map.len() >= limits.max_sessions {
-            handle.stop();
-            drop(map);
-            self.forget_stored(id);
-            return Err(SessionError::LimitReached(format!(
-                "at most {} sessions",
-                limits.max_sessions
-            )));
-        }
-        map.insert(id, (ordinal, Entry::Live(handle.clone())));
+        map.insert(
+            id,
+            (ordinal, Entry::Live(Live::new(handle.clone(), reserved, 0))),
+        );
         Ok(handle)
+    }
+
+    /// Makes `need` bytes of the telemetry budget free for session `id`: by unloading ended
+    /// sessions nobody reads (least recently used first) when there is a store, else 429.
+    fn make_room(
+        &self,
+        map: &mut HashMap<Uuid, (u64, Entry)>,
+        id: Uuid,
+        need: u64,
+    ) -> Result<(), SessionError> {
+        let budget = self.inner.limits.max_telemetry_bytes;
+        let used = |map: &HashMap<Uuid, (u64, Entry)>| -> u64 {
+            map.values().map(|(_, e)| e.reserved()).sum()
+        };
+        if used(map) + need <= budget {
+            return Ok(());
+        }
+        if self.inner.store.is_some() {
+            let mut idle: Vec<(u64, Uuid)> = map
+                .iter()
+                .filter(|(other, _)| **other != id)
+                .filter_map(|(other, (_, e))| match e {
+                    Entry::Live(l) if Self::unloadable(l) => {
+                        Some((l.last_used.load(Ordering::Relaxed), *other))
+                    }
+                    _ => None,
+                })
+                .collect();
+            idle.sort_unstable();
+            for (_, other) in idle {
+                if used(map) + need <= budget {
+                    break;
+                }
+                self.unload_locked(map, other);
+            }
+        }
+        let held = used(map);
+        if held + need <= budget {
+            return Ok(());
+        }
+        let loaded = map.values().filter(|(_, e)| e.reserved() > 0).count();
+        Err(SessionError::LimitReached(format!(
+            "the server's telemetry budget of {} is taken: {loaded} loaded sessions reserve {}, \
+             and this session needs {} (the most rows its run can keep); delete sessions, wait \
+             for running ones to end, or ask for fewer followers, a shorter run or a larger \
+             telemetry.every",
+            bytes_text(budget),
+            bytes_text(held),
+            bytes_text(need)
+        )))
+    }
+
+    /// An ended session that no stream and no download holds.
+    fn unloadable(l: &Live) -> bool {
+        ended(l.handle.info().state)
+            && l.handle.subscriber_count() == 0
+            && l.handle.downloads_in_flight() == 0
+    }
+
+    /// Puts a loaded session back in the store only (needs the store; false if it could not).
+    fn unload_locked(&self, map: &mut HashMap<Uuid, (u64, Entry)>, id: Uuid) -> bool {
+        let Some(store) = &self.inner.store else {
+            return false;
+        };
+        let Some((_, Entry::Live(_))) = map.get(&id) else {
+            return false;
+        };
+        let stored = match store.load_session(id) {
+            Ok(Some(s)) => s,
+            Ok(None) => return false,
+            Err(e) => {
+                tracing::warn!(session.id = %id, error = %e, "session kept loaded: its record cannot be read");
+                return false;
+            }
+        };
+        let slot = map.get_mut(&id).expect("checked above");
+        let old = std::mem::replace(&mut slot.1, Entry::Dormant(Box::new(stored)));
+        if let Entry::Live(l) = old {
+            l.handle.stop();
+        }
+        self.inner.unloaded.fetch_add(1, Ordering::Relaxed);
+        tracing::debug!(session.id = %id, "ended session unloaded from memory");
+        true
+    }
+
+    /// One round of housekeeping (the server runs it every few seconds): notes when
+    /// sessions ended, expires ended ones past the retention, and unloads ended ones nobody
+    /// has asked for in `unload_idle_secs`.
+    pub fn housekeep(&self) {
+        let now = unix_ms();
+        let limits = &self.inner.limits;
+        let mut ended_list: Vec<(u64, Uuid)> = Vec::new();
+        let mut idle = Vec::new();
+        {
+            let map = self.inner.sessions.read().expect("registry lock");
+            for (id, (_, e)) in map.iter() {
+                if let Entry::Live(l) = e
+                    && ended(l.handle.info().state)
+                {
+                    let _ =
+                        l.ended_at
+                            .compare_exchange(0, now, Ordering::Relaxed, Ordering::Relaxed);
+                    let unused_ms = now.saturating_sub(l.last_used.load(Ordering::Relaxed));
+                    if unused_ms as f64 >= limits.unload_idle_secs * 1e3 && Self::unloadable(l) {
+                        idle.push(*id);
+                    }
+                }
+                if let Some(t) = e.ended_at() {
+                    ended_list.push((t, *id));
+                }
+            }
+        }
+        let expire: Vec<Uuid> = match limits.retain_finished {
+            Retention::Forever => Vec::new(),
+            Retention::Count(n) => {
+                ended_list.sort_unstable_by(|a, b| b.cmp(a));
+                ended_list.iter().skip(n).map(|(_, id)| *id).collect()
+            }
+            Retention::Age(s) => ended_list
+                .iter()
+                .filter(|(t, _)| now.saturating_sub(*t) as f64 > s * 1e3)
+                .map(|(_, id)| *id)
+                .collect(),
+        };
+        for id in &expire {
+            match self.remove(*id) {
+                Ok(Some(_)) => {
+                    self.inner.expired.fetch_add(1, Ordering::Relaxed);
+                    tracing::info!(session.id = %id, "ended session expired (retention)");
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::warn!(session.id = %id, error = %e, "expired session not removed")
+                }
+            }
+        }
+        if self.inner.store.is_some() && !idle.is_empty() {
+            let mut map = self.inner.sessions.write().expect("registry lock");
+            for id in idle {
+                let still_idle =
+                    matches!(map.get(&id), Some((_, Entry::Live(l))) if Self::unloadable(l));
+                if !expire.contains(&id) && still_idle {
+                    self.unload_locked(&mut map, id);
+                }
+            }
+        }
+    }
+
+    /// Runs [`Self::housekeep`] every `period` until the server stops.
+    pub fn spawn_housekeeping(&self, period: std::time::Duration) {
+        // Weak: a registry dropped without a shutdown (an embedding program, a test) must
+        // not be kept alive, with its store open, by its own housekeeping.
+        let manager = Arc::downgrade(&self.inner);
+        let cancel = self.inner.cancel.clone();
+        self.inner.tracker.spawn(async move {
+            let mut tick = tokio::time::interval(period);
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+            loop {
+                tokio::select! {
+                    () = cancel.cancelled() => break,
+                    _ = tick.tick() => {
+                        let Some(inner) = manager.upgrade() else { break };
+                        let m = SessionManager { inner };
+                        // Store reads and writes: off the I/O threads.
+                        let _ = tokio::task::spawn_blocking(move || m.housekeep()).await;
+                    }
+                }
+            }
+        });
+    }
+
+    /// The telemetry budget and its use.
+    pub fn budget_usage(&self) -> BudgetUsage {
+        let map = self.inner.sessions.read().expect("registry lock");
+        let mut u = BudgetUsage {
+            budget: self.inner.limits.max_telemetry_bytes,
+            unloaded_total: self.inner.unloaded.load(Ordering::Relaxed),
+            expired_total: self.inner.expired.load(Ordering::Relaxed),
+            ..BudgetUsage::default()
+        };
+        for (_, e) in map.values() {
+            match e {
+                Entry::Live(l) => {
+                    u.loaded += 1;
+                    u.reserved += l.reserved;
+                }
+                Entry::Dormant(_) => u.dormant += 1,
+            }
+        }
+        u
     }
 
     /// Removes the record of a session that never started (best effort: the client was
@@ -292,17 +651,16 @@ impl SessionManager {
 
     /// The session with that id; a dormant one is rebuilt (its handle answers once the
     /// replay is done).
-    pub fn get(&self, id: Uuid) -> Option<SessionHandle> {
-        match &self
-            .inner
-            .sessions
-            .read()
-            .expect("registry lock")
-            .get(&id)?
-            .1
+    pub fn get(&self, id: Uuid) -> Result<SessionHandle, SessionError> {
         {
-            Entry::Live(h) => return Some(h.clone()),
-            Entry::Dormant(_) => {}
+            let map = self.inner.sessions.read().expect("registry lock");
+            match &map.get(&id).ok_or(SessionError::NotFound)?.1 {
+                Entry::Live(l) => {
+                    l.last_used.store(unix_ms(), Ordering::Relaxed);
+                    return Ok(l.handle.clone());
+                }
+                Entry::Dormant(_) => {}
+            }
         }
         self.wake(id, false)
     }
@@ -335,8 +693,8 @@ impl SessionManager {
         }
         let (_, entry) = map.remove(&id).expect("checked above");
         drop(map);
-        if let Entry::Live(h) = &entry {
-            h.stop();
+        if let Entry::Live(l) = &entry {
+            l.handle.stop();
         }
         Ok(Some(entry.info()))
     }
@@ -354,8 +712,8 @@ impl SessionManager {
     /// Stops every session (shutdown).
     pub fn stop_all(&self) {
         for (_, e) in self.inner.sessions.read().expect("registry lock").values() {
-            if let Entry::Live(h) = e {
-                h.stop();
+            if let Entry::Live(l) = e {
+                l.handle.stop();
             }
         }
     }

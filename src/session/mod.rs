@@ -13,7 +13,9 @@ mod types;
 
 pub use actor::{FAST_NICE, REALTIME_NICE};
 pub use handle::{SessionHandle, SubscriberGuard, TELEMETRY_PIECE_ROWS, TelemetryCursor};
-pub use manager::{Recovered, SessionLimits, SessionManager};
+pub use manager::{
+    BudgetUsage, Recovered, Retention, SessionLimits, SessionManager, TELEMETRY_ROW_BYTES,
+};
 pub use store::{DATABASE_FILE, SCHEMA_VERSION, Store, StoreError};
 pub use sweeps::{
     RunCounts, SWEEP_NICE, Sweep, SweepError, SweepInfo, SweepLimits, SweepManager, SweepState,

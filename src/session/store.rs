@@ -120,6 +120,8 @@ pub struct StoredSession {
     /// The furthest sample the session is known to have reached: its recorded step, or a
     /// later one at which it accepted an event (the progress record may lag behind).
     pub reached: u64,
+    /// When its record last changed (Unix ms): for an ended session, when it ended.
+    pub updated_ms: u64,
 }
 
 /// The embedded store (see the module docs).
@@ -310,8 +312,18 @@ impl Store {
         .map_err(write_err)
     }
 
+    /// One stored session (to unload it from memory), None when it is not there.
+    pub fn load_session(&self, id: Uuid) -> Result<Option<StoredSession>, StoreError> {
+        Ok(self.load_where(Some(id))?.pop())
+    }
+
     /// Every stored session, in creation order. A row that does not decode stops the load.
     pub fn load(&self) -> Result<Vec<StoredSession>, StoreError> {
+        self.load_where(None)
+    }
+
+    fn load_where(&self, only: Option<Uuid>) -> Result<Vec<StoredSession>, StoreError> {
+        let only = only.map(|id| id.to_string());
         let corrupt = |detail: String| StoreError::Corrupt {
             dir: self.dir.display().to_string(),
             detail,
@@ -320,21 +332,25 @@ impl Store {
         let read = |e: rusqlite::Error| corrupt(e.to_string());
         let mut sessions = Vec::new();
         let mut stmt = c
-            .prepare("SELECT id, ordinal, scenario, info, busy_s FROM sessions ORDER BY ordinal")
+            .prepare(
+                "SELECT id, ordinal, scenario, info, busy_s, updated_at FROM sessions
+                 WHERE ?1 IS NULL OR id = ?1 ORDER BY ordinal",
+            )
             .map_err(read)?;
         let rows = stmt
-            .query_map([], |r| {
+            .query_map([&only], |r| {
                 Ok((
                     r.get::<_, String>(0)?,
                     r.get::<_, i64>(1)?,
                     r.get::<_, String>(2)?,
                     r.get::<_, String>(3)?,
                     r.get::<_, f64>(4)?,
+                    r.get::<_, f64>(5)?,
                 ))
             })
             .map_err(read)?;
         for row in rows {
-            let (id, ordinal, scenario, info, busy_s) = row.map_err(read)?;
+            let (id, ordinal, scenario, info, busy_s, updated_at) = row.map_err(read)?;
             let uuid =
                 Uuid::parse_str(&id).map_err(|e| corrupt(format!("session id {id:?}: {e}")))?;
             let scenario: Scenario = serde_json::from_str(&scenario)
@@ -349,13 +365,17 @@ impl Store {
                 info,
                 busy_s,
                 events: Vec::new(),
+                updated_ms: (updated_at * 1e3) as u64,
             });
         }
         let mut stmt = c
-            .prepare("SELECT session, accepted_at, step, event FROM journal ORDER BY seq")
+            .prepare(
+                "SELECT session, accepted_at, step, event FROM journal
+                 WHERE ?1 IS NULL OR session = ?1 ORDER BY seq",
+            )
             .map_err(read)?;
         let rows = stmt
-            .query_map([], |r| {
+            .query_map([&only], |r| {
                 Ok((
                     r.get::<_, String>(0)?,
                     r.get::<_, i64>(1)?,

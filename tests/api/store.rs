@@ -258,3 +258,162 @@ async fn a_store_the_server_cannot_trust_stops_it_untouched() {
     assert!(e.to_string().contains("another auvswarm server"), "{e}");
     drop(first);
 }
+
+/// The bytes a paper run of `duration_s` reserves: one row per follower per sample, in a
+/// buffer that doubles as it grows.
+fn paper_reservation(duration_s: f64) -> u64 {
+    let samples = (duration_s / 0.01).round() as u64 + 1;
+    (samples * 5).next_power_of_two() * auvswarm::session::TELEMETRY_ROW_BYTES
+}
+
+fn metric(text: &str, name: &str) -> f64 {
+    text.lines()
+        .find(|l| l.starts_with(name) && l[name.len()..].starts_with(' '))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no metric {name} in\n{text}"))
+}
+
+#[tokio::test]
+async fn the_telemetry_budget_holds_unloading_ended_sessions_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let unit = paper_reservation(2.0);
+    let config = Config {
+        // Room for two such sessions, not three.
+        max_telemetry_bytes: unit * 5 / 2,
+        ..stored(dir.path())
+    };
+    let app = spawn_with_state(AppState::open(config).unwrap()).await;
+    let scenario = paper_scenario(&app, 2.0, false).await;
+    let fast = json!({"scenario": scenario, "mode": "fast"});
+    let held = json!({"scenario": scenario, "mode": "fast", "autostart": false});
+    let ended = id_of(&create(&app, &fast).await);
+    wait_for(&app, &ended, &["finished"]).await;
+    let summary = bytes(&app, &format!("/v1/sessions/{ended}/summary")).await;
+    let a = id_of(&create(&app, &held).await);
+    // No room for a third: the ended one nobody reads goes back to the store.
+    let b = id_of(&create(&app, &held).await);
+    let m = app.get("/metrics").await.text().await.unwrap();
+    assert_eq!(metric(&m, "auvswarm_sessions_unloaded_total"), 1.0, "{m}");
+    assert_eq!(
+        metric(&m, "auvswarm_telemetry_reserved_bytes"),
+        (2 * unit) as f64
+    );
+    assert_eq!(
+        metric(&m, "auvswarm_telemetry_budget_bytes"),
+        (unit * 5 / 2) as f64
+    );
+    // Two held sessions fill it: the next is refused, with the numbers and a retry time.
+    let r = app.post_json("/v1/sessions", &held).await;
+    assert_eq!(r.status(), 429);
+    assert_eq!(r.headers()["retry-after"], "5");
+    let body: Value = r.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "too_many_requests");
+    let msg = body["error"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("telemetry budget") && msg.contains("2 loaded sessions"),
+        "{msg}"
+    );
+    // The unloaded one is still listed, and rebuilding it needs room too.
+    let s = get_json(&app, &format!("/v1/sessions/{ended}")).await;
+    assert_eq!(s["session"]["state"], "finished");
+    let r = app.get(&format!("/v1/sessions/{ended}/summary")).await;
+    assert_eq!(r.status(), 429);
+    let r = app
+        .client
+        .delete(app.url(&format!("/v1/sessions/{b}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    // Room again: rebuilt by replay, the same bytes as before it was unloaded.
+    assert_eq!(
+        bytes(&app, &format!("/v1/sessions/{ended}/summary")).await,
+        summary
+    );
+    let _ = a;
+    app.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn an_ephemeral_server_refuses_what_does_not_fit() {
+    let unit = paper_reservation(2.0);
+    let config = Config {
+        max_telemetry_bytes: unit * 3 / 2,
+        ..Config::default()
+    };
+    let app = crate::helpers::spawn_with(config).await;
+    let scenario = paper_scenario(&app, 2.0, false).await;
+    let fast = json!({"scenario": scenario, "mode": "fast"});
+    let first = id_of(&create(&app, &fast).await);
+    wait_for(&app, &first, &["finished"]).await;
+    // Without a store an ended session cannot be unloaded: it holds its share until deleted.
+    let r = app.post_json("/v1/sessions", &fast).await;
+    assert_eq!(r.status(), 429);
+    let r = app
+        .client
+        .delete(app.url(&format!("/v1/sessions/{first}")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 204);
+    create(&app, &fast).await;
+    app.shutdown().await.unwrap();
+}
+
+#[tokio::test]
+async fn retention_expires_ended_sessions_and_idle_ones_are_unloaded() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = Config {
+        retain_finished: "1".parse().unwrap(),
+        unload_idle_secs: 0.0,
+        ..stored(dir.path())
+    };
+    let state = AppState::open(config.clone()).unwrap();
+    let app = spawn_with_state(state.clone()).await;
+    let scenario = paper_scenario(&app, 2.0, false).await;
+    let fast = json!({"scenario": scenario, "mode": "fast"});
+    let older = id_of(&create(&app, &fast).await);
+    wait_for(&app, &older, &["finished"]).await;
+    state.sessions().housekeep();
+    // Ended times are noted to the millisecond: the second must end later.
+    tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+    let newer = id_of(&create(&app, &fast).await);
+    wait_for(&app, &newer, &["finished"]).await;
+    let export = bytes(&app, &format!("/v1/sessions/{newer}/export")).await;
+    state.sessions().housekeep();
+    assert_eq!(
+        app.get(&format!("/v1/sessions/{older}")).await.status(),
+        404
+    );
+    let m = app.get("/metrics").await.text().await.unwrap();
+    assert_eq!(metric(&m, "auvswarm_sessions_expired_total"), 1.0, "{m}");
+    // The newer one, unread since, was unloaded; it answers as before.
+    assert!(metric(&m, "auvswarm_sessions_unloaded_total") >= 1.0, "{m}");
+    assert_eq!(
+        bytes(&app, &format!("/v1/sessions/{newer}/export")).await,
+        export
+    );
+    drop(state);
+    app.shutdown().await.unwrap();
+    // Expired from the store too.
+    let app = start(dir.path()).await;
+    let list = get_json(&app, "/v1/sessions").await;
+    assert_eq!(list["sessions"].as_array().unwrap().len(), 1, "{list}");
+    assert_eq!(list["sessions"][0]["id"], newer.as_str());
+    app.shutdown().await.unwrap();
+}
+
+#[test]
+fn retention_is_written_as_a_count_an_age_or_forever() {
+    use auvswarm::session::Retention;
+    assert_eq!("forever".parse::<Retention>(), Ok(Retention::Forever));
+    assert_eq!("500".parse::<Retention>(), Ok(Retention::Count(500)));
+    assert_eq!("90s".parse::<Retention>(), Ok(Retention::Age(90.0)));
+    assert_eq!("1.5h".parse::<Retention>(), Ok(Retention::Age(5400.0)));
+    assert_eq!("7d".parse::<Retention>(), Ok(Retention::Age(604_800.0)));
+    for bad in ["", "d", "-1d", "3w", "1e999s"] {
+        let e = bad.parse::<Retention>().unwrap_err();
+        assert!(e.contains("forever"), "{bad}: {e}");
+    }
+}

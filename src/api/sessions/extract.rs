@@ -7,7 +7,7 @@ use axum::http::request::Parts;
 
 use crate::api::error::{ApiError, ErrorCode};
 use crate::api::state::AppState;
-use crate::session::SessionHandle;
+use crate::session::{SessionError, SessionHandle};
 use uuid::Uuid;
 
 /// The id the route's `{id}` names (a segment that is not a UUID is 404 `session_not_found`).
@@ -42,10 +42,12 @@ impl FromRequestParts<AppState> for PathSession {
         state: &AppState,
     ) -> Result<Self, Self::Rejection> {
         let PathSessionId(id) = PathSessionId::from_request_parts(parts, state).await?;
-        let handle = state
-            .sessions()
-            .get(id)
-            .ok_or_else(|| ApiError::new(ErrorCode::SessionNotFound, format!("no session {id}")))?;
+        let handle = state.sessions().get(id).map_err(|e| match e {
+            SessionError::NotFound => {
+                ApiError::new(ErrorCode::SessionNotFound, format!("no session {id}"))
+            }
+            other => other.into(),
+        })?;
         // A session recovered from the store answers once its replay is done; a long one
         // gets a 503 to retry rather than holding the request past its budget.
         handle.wait_rebuilt(REBUILD_WAIT).await?;
