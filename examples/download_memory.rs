@@ -1,7 +1,7 @@
-//! What telemetry downloads cost the server: a server on a loopback port in this process,
-//! one session of a generated 200-follower swarm run to `DOWNLOAD_T` seconds (fast), then
-//! four clients downloading its whole telemetry at once (JSON, then CSV) while another polls
-//! `/healthz` every 10 ms:
+//! What large downloads cost the server: a server on a loopback port in this process, one
+//! session of a generated 200-follower swarm run to `DOWNLOAD_T` seconds (fast), then four
+//! clients downloading its whole telemetry at once (JSON, then CSV, then its MCAP
+//! recording) while another polls `/healthz` every 10 ms:
 //!
 //!     cargo run --release --example download_memory
 //!
@@ -118,7 +118,7 @@ fn main() {
             start.elapsed().as_secs_f64()
         );
 
-        for format in ["json", "csv"] {
+        for format in ["json", "csv", "mcap"] {
             tokio::time::sleep(Duration::from_millis(500)).await;
             let before = status_mb("VmRSS:");
             let hwm_before = status_mb("VmHWM:");
@@ -157,7 +157,11 @@ fn main() {
                 .map(|_| {
                     tokio::spawn(download(
                         client.clone(),
-                        url(&format!("/v1/sessions/{id}/telemetry?format={format}")),
+                        url(&if format == "mcap" {
+                            format!("/v1/sessions/{id}/recording.mcap")
+                        } else {
+                            format!("/v1/sessions/{id}/telemetry?format={format}")
+                        }),
                     ))
                 })
                 .collect();

@@ -36,6 +36,16 @@ pub enum RecordingError {
     Mcap(#[from] mcap::McapError),
 }
 
+impl RecordingError {
+    /// Whether the sink ran out of room (a full disk, or a file-size limit).
+    pub fn is_out_of_space(&self) -> bool {
+        let RecordingError::Mcap(mcap::McapError::Io(e)) = self else {
+            return false;
+        };
+        e.kind() == std::io::ErrorKind::StorageFull || e.kind() == std::io::ErrorKind::FileTooLarge
+    }
+}
+
 /// What a recording is made of, besides the telemetry rows.
 #[derive(Debug, Clone, Copy)]
 pub struct RecordingInput<'a> {
@@ -118,11 +128,12 @@ pub fn metadata(scenario: &Scenario, injected: &[ScheduledEvent]) -> BTreeMap<St
 }
 
 /// Writes the recording of `input` and `rows` (oldest first, one per follower and sample,
-/// as the engine keeps them) into `sink` and returns it.
-pub fn write<'r, W: Write + Seek>(
+/// as the engine keeps them; borrowed, or owned as a streamed download hands them over)
+/// into `sink` and returns it.
+pub fn write<W: Write + Seek, R: std::borrow::Borrow<VehicleState>>(
     sink: W,
     input: RecordingInput<'_>,
-    rows: impl IntoIterator<Item = &'r VehicleState>,
+    rows: impl IntoIterator<Item = R>,
 ) -> Result<W, RecordingError> {
     let options = mcap::WriteOptions::new()
         .compression(None)
@@ -142,21 +153,22 @@ pub fn write<'r, W: Write + Seek>(
     let mut log = input.log.iter().peekable();
     let mut last_geometry: Option<(u64, TreeStatus)> = None;
     let mut views = Vec::new();
-    let mut sample: Vec<&VehicleState> = Vec::new();
+    let mut sample: Vec<R> = Vec::new();
     let mut rows = rows.into_iter().peekable();
     while let Some(first) = rows.next() {
         // One sample: the consecutive rows of the same time (one per follower).
+        let t = first.borrow().t;
         sample.clear();
         sample.push(first);
-        while let Some(r) = rows.next_if(|r| r.t == first.t) {
+        while let Some(r) = rows.next_if(|r| r.borrow().t == t) {
             sample.push(r);
         }
-        let ns = time_ns(first.t);
-        let step = (first.t / ts).round() as u64;
+        let ns = time_ns(t);
+        let step = (t / ts).round() as u64;
         while let Some(e) = log.next_if(|e| time_ns(e.t) <= ns) {
             channels.write(&mut w, Topic::Events, time_ns(e.t), &signals::event_json(e))?;
         }
-        for &r in &sample {
+        for r in sample.iter().map(R::borrow) {
             channels.write(
                 &mut w,
                 Topic::State,
@@ -180,14 +192,14 @@ pub fn write<'r, W: Write + Seek>(
             }
         }
         views.clear();
-        views.extend(sample.iter().map(|r| VehicleView::new(r)));
+        views.extend(sample.iter().map(|r| VehicleView::new(r.borrow())));
         let status: TreeStatus = views.iter().map(|v| (v.parent, v.active)).collect();
         let due = match &last_geometry {
             None => true,
             Some((at, last)) => ns >= at + GEOMETRY_PERIOD_NS || *last != status,
         };
         if due {
-            let (eta_d, _, _) = scenario.leader.evaluate(first.t);
+            let (eta_d, _, _) = scenario.leader.evaluate(t);
             let leader: [f64; 6] = std::array::from_fn(|k| eta_d[k]);
             channels.write(
                 &mut w,
@@ -212,9 +224,9 @@ pub fn write<'r, W: Write + Seek>(
 }
 
 /// The recording as bytes.
-pub fn to_bytes<'r>(
+pub fn to_bytes<R: std::borrow::Borrow<VehicleState>>(
     input: RecordingInput<'_>,
-    rows: impl IntoIterator<Item = &'r VehicleState>,
+    rows: impl IntoIterator<Item = R>,
 ) -> Result<Vec<u8>, RecordingError> {
     Ok(write(Cursor::new(Vec::new()), input, rows)?.into_inner())
 }

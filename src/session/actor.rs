@@ -573,6 +573,7 @@ impl Actor {
                     rows: Vec::new(),
                     next: dropped + first as u64,
                     end: dropped + last.max(first) as u64,
+                    last_t: rows.back().map(|r| r.t),
                 });
             }
         };
@@ -602,6 +603,7 @@ impl Actor {
             rows: piece,
             next,
             end,
+            last_t: None,
         })
     }
 

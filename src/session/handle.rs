@@ -98,6 +98,8 @@ pub(super) struct TelemetryPiece {
     pub(super) rows: Vec<VehicleState>,
     pub(super) next: u64,
     pub(super) end: u64,
+    /// On opening: the time of the cut's last row kept (None when the cut is empty).
+    pub(super) last_t: Option<f64>,
 }
 
 /// Counts one download in flight while alive: a session being stopped keeps answering the
@@ -119,10 +121,17 @@ pub struct TelemetryCursor {
     query: Arc<TelemetryQuery>,
     next: u64,
     end: u64,
+    last_t: Option<f64>,
     _guard: DownloadGuard,
 }
 
 impl TelemetryCursor {
+    /// The simulated time of the last row kept in the cut (before any filter), if any:
+    /// what a recording cuts its event log at.
+    pub fn last_time(&self) -> Option<f64> {
+        self.last_t
+    }
+
     /// The next matching rows (at most [`TELEMETRY_PIECE_ROWS`], possibly none while a
     /// narrow filter skips rows), or `None` once the cut is read. `Evicted` when the session,
     /// running on, dropped rows of the cut before they were read.
@@ -353,6 +362,7 @@ impl SessionHandle {
             query,
             next: piece.next,
             end: piece.end,
+            last_t: piece.last_t,
             _guard: guard,
         })
     }

@@ -1,8 +1,9 @@
-//! Telemetry downloads, streamed: rows come from the session a piece at a time
+//! Downloads, streamed. Telemetry: rows come from the session a piece at a time
 //! ([`TelemetryCursor`]), are encoded off the runtime's worker threads, and go to the client
 //! through a channel of a few pieces, so a download holds a bounded buffer whatever its
-//! size. The bytes are those of the whole-body encoding (`{"telemetry": [...]}` or the
-//! CSV file), sent chunked.
+//! size; the bytes are those of the whole-body encoding (`{"telemetry": [...]}` or the CSV
+//! file), sent chunked. Files (a recording written to scratch space): read and sent a chunk
+//! at a time through the same channel, with the same write timeout.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -24,6 +25,8 @@ use crate::session::{SessionError, TelemetryCursor};
 /// Encoded pieces queued between the producer and the connection. With the piece being
 /// encoded and the one hyper is writing, a download holds about four pieces.
 const QUEUED_PIECES: usize = 2;
+/// Bytes of a file read and sent at once.
+const FILE_CHUNK: usize = 256 << 10;
 
 /// The drop switch of the request's connection; absent when the router is driven without
 /// a server (in-process tests), where a stalled download then only ends its body.
@@ -49,6 +52,33 @@ pub(super) fn telemetry_response(
     cursor: TelemetryCursor,
     format: TelemetryFormat,
 ) -> Response {
+    let (producer, body) = producer_and_body(state, connection);
+    state.tasks().spawn(producer.run(cursor, format));
+    let content_type = match format {
+        TelemetryFormat::Json => "application/json",
+        TelemetryFormat::Csv => "text/csv; charset=utf-8",
+    };
+    (
+        [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
+        body,
+    )
+        .into_response()
+}
+
+/// A response streaming `file` from its start (the caller sets the headers), a chunk at a
+/// time; `what` names the download in the log.
+pub(crate) fn file_response(
+    state: &AppState,
+    connection: DownloadConnection,
+    file: std::fs::File,
+    what: &'static str,
+) -> Body {
+    let (producer, body) = producer_and_body(state, connection);
+    state.tasks().spawn(producer.run_file(file, what));
+    body
+}
+
+fn producer_and_body(state: &AppState, connection: DownloadConnection) -> (Producer, Body) {
     let (tx, rx) = mpsc::channel::<Bytes>(QUEUED_PIECES);
     let complete = Arc::new(AtomicBool::new(false));
     let producer = Producer {
@@ -58,7 +88,6 @@ pub(super) fn telemetry_response(
         state: state.clone(),
         connection: connection.0,
     };
-    state.tasks().spawn(producer.run(cursor, format));
     // The channel closes when the producer ends; unless it said the body was whole, the
     // body ends with an error, so hyper drops the connection instead of ending the chunked
     // body cleanly and a client never takes a cut-off download for a complete one.
@@ -73,15 +102,7 @@ pub(super) fn telemetry_response(
             }
         }
     });
-    let content_type = match format {
-        TelemetryFormat::Json => "application/json",
-        TelemetryFormat::Csv => "text/csv; charset=utf-8",
-    };
-    (
-        [(header::CONTENT_TYPE, HeaderValue::from_static(content_type))],
-        Body::from_stream(body),
-    )
-        .into_response()
+    (producer, Body::from_stream(body))
 }
 
 struct Producer {
@@ -95,19 +116,69 @@ struct Producer {
 impl Producer {
     async fn run(self, mut cursor: TelemetryCursor, format: TelemetryFormat) {
         if let Err(reason) = self.stream(&mut cursor, format).await {
-            // A body still in hyper's hands is ended with its connection; a body hyper
-            // already dropped (client gone, or a HEAD request on a connection kept alive)
-            // leaves the connection alone.
-            if reason != "disconnected"
-                && let Some(connection) = &self.connection
-            {
-                connection.abort();
+            self.abandon(reason, "telemetry");
+        }
+    }
+
+    async fn run_file(self, file: std::fs::File, what: &'static str) {
+        if let Err(reason) = self.stream_file(file).await {
+            self.abandon(reason, what);
+        }
+    }
+
+    fn abandon(&self, reason: &'static str, what: &'static str) {
+        // A body still in hyper's hands is ended with its connection; a body hyper
+        // already dropped (client gone, or a HEAD request on a connection kept alive)
+        // leaves the connection alone.
+        if reason != "disconnected"
+            && let Some(connection) = &self.connection
+        {
+            connection.abort();
+        }
+        self.state.metrics().download_abandoned(reason);
+        tracing::info!(
+            download.reason = reason,
+            download.what = what,
+            "download abandoned before its last byte"
+        );
+    }
+
+    async fn stream_file(&self, file: std::fs::File) -> Result<(), &'static str> {
+        let mut file = Some(file);
+        loop {
+            let mut f = file.take().expect("the file comes back with each chunk");
+            let (f, chunk) = tokio::task::spawn_blocking(move || {
+                use std::io::Read;
+                let mut buf = vec![0u8; FILE_CHUNK];
+                let mut len = 0;
+                while len < buf.len() {
+                    match f.read(&mut buf[len..]) {
+                        Ok(0) => break,
+                        Ok(n) => len += n,
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                        Err(e) => return (f, Err(e)),
+                    }
+                }
+                buf.truncate(len);
+                (f, Ok(buf))
+            })
+            .await
+            .map_err(|_| "session")?;
+            let chunk = chunk.map_err(|e| {
+                tracing::warn!(error = %e, "reading a download's scratch file");
+                "session"
+            })?;
+            if chunk.is_empty() {
+                break;
             }
-            self.state.metrics().download_abandoned(reason);
-            tracing::info!(
-                download.reason = reason,
-                "telemetry download abandoned before its last byte"
-            );
+            file = Some(f);
+            self.send(Bytes::from(chunk)).await?;
+        }
+        self.complete.store(true, Ordering::Release);
+        match tokio::time::timeout(self.timeout, self.tx.reserve_many(QUEUED_PIECES)).await {
+            Ok(Ok(_)) => Ok(()),
+            Ok(Err(_)) => Err("disconnected"),
+            Err(_) => Err("stalled"),
         }
     }
 

@@ -3,7 +3,7 @@
 //! The wire types are in [`wire`]; every sub-route reaches its session through the
 //! [`PathSession`] extractor and the session's handle.
 
-mod download;
+pub(crate) mod download;
 mod extract;
 pub mod wire;
 
