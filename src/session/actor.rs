@@ -17,7 +17,7 @@ use super::handle::{
     COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TELEMETRY_PIECE_ROWS, TELEMETRY_SCAN_ROWS,
     TelemetryPiece, TelemetryQuery, TelemetryRead, TriggerLog,
 };
-use super::store::Store;
+use super::store::{Store, StoreError};
 use super::types::{
     AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
     SessionInfo, SessionState, check_followers,
@@ -66,8 +66,10 @@ struct Actor {
     /// while a recovered session replays what the store already holds).
     store: Option<Arc<Store>>,
     last_progress: Instant,
-    /// Whether the last progress record failed (logged once per stretch of failures).
-    progress_failing: bool,
+    /// Whether the store lacks the session's latest status because a write failed (a full
+    /// disk): retried at the progress pace until it takes, so that a session that paused or
+    /// ended meanwhile is recorded so once there is room. Failures are logged once a stretch.
+    unrecorded: bool,
     /// Set once the session stands where it was (at once, or after a recovery's replay).
     rebuilt_tx: watch::Sender<bool>,
 }
@@ -157,7 +159,7 @@ pub(super) fn spawn(
             store.clone()
         },
         last_progress: Instant::now(),
-        progress_failing: false,
+        unrecorded: false,
         rebuilt_tx: watch::channel(resume.is_none()).0,
         sim,
     };
@@ -289,9 +291,15 @@ impl Actor {
             if self.last_publish.elapsed() >= PUBLISH_EVERY {
                 self.publish();
             }
-            if self.state == SessionState::Running && self.last_progress.elapsed() >= PROGRESS_EVERY
-            {
-                self.record_progress();
+            if self.last_progress.elapsed() >= PROGRESS_EVERY {
+                match self.state {
+                    SessionState::Running => self.record_progress(),
+                    SessionState::Finished | SessionState::Failed if self.unrecorded => {
+                        self.record_end();
+                    }
+                    _ if self.unrecorded => self.record_state(),
+                    _ => {}
+                }
             }
         }
         tracing::debug!(session.id = %self.id, "session actor stopped");
@@ -339,25 +347,40 @@ impl Actor {
     }
 
     /// Records the status after a move a client is answered for. A failure is logged, not
-    /// answered: the move happened, and a recovered session comes back at its last record.
+    /// answered: the move happened, and it is recorded later (see `unrecorded`); a session
+    /// recovered before that comes back at its last record.
     fn record_state(&mut self) {
-        if let Some(store) = &self.store
-            && let Err(e) = store.record_state(&self.info_tx.borrow(), self.busy_s)
-        {
-            tracing::warn!(session.id = %self.id, error = %e, "session status not recorded");
-        }
+        let Some(store) = &self.store else { return };
+        let r = store.record_state(&self.info_tx.borrow(), self.busy_s);
+        self.recorded(r, "session status not recorded");
     }
 
     fn record_progress(&mut self) {
+        let Some(store) = &self.store else {
+            self.last_progress = Instant::now();
+            return;
+        };
+        let r = store.record_progress(&self.info_tx.borrow(), self.busy_s);
+        self.recorded(r, "session progress not recorded");
+    }
+
+    /// Notes the outcome of a status record: the next retry or progress record is due a
+    /// pace from now, and a stretch of failures is logged once.
+    fn recorded(&mut self, r: Result<(), StoreError>, failure: &'static str) {
         self.last_progress = Instant::now();
-        let Some(store) = &self.store else { return };
-        match store.record_progress(&self.info_tx.borrow(), self.busy_s) {
-            Ok(()) => self.progress_failing = false,
-            Err(e) if !self.progress_failing => {
-                self.progress_failing = true;
-                tracing::warn!(session.id = %self.id, error = %e, "session progress not recorded");
+        match r {
+            Ok(()) => {
+                if self.unrecorded {
+                    tracing::info!(session.id = %self.id, "session status recorded again");
+                }
+                self.unrecorded = false;
             }
-            Err(_) => {}
+            Err(e) => {
+                if !self.unrecorded {
+                    tracing::warn!(session.id = %self.id, error = %e, "{failure}");
+                }
+                self.unrecorded = true;
+            }
         }
     }
 
@@ -371,9 +394,8 @@ impl Actor {
         };
         let summary = serde_json::to_string(&summary).expect("a summary serializes");
         let events = serde_json::to_string(&events).expect("an event log serializes");
-        if let Err(e) = store.record_end(&self.info_tx.borrow(), self.busy_s, &summary, &events) {
-            tracing::warn!(session.id = %self.id, error = %e, "session results not recorded");
-        }
+        let r = store.record_end(&self.info_tx.borrow(), self.busy_s, &summary, &events);
+        self.recorded(r, "session results not recorded");
     }
 
     /// Journals an accepted event before it takes effect; when the store cannot take it,
