@@ -766,6 +766,8 @@ async fn a_full_disk_answers_507_and_recovers() {
     assert!(wal_len > 0, "no WAL in {}", dir.display());
     // Room for a part of one more page: the next commit's frames are cut short, then fail.
     let old = set_file_size_limit(server.pid(), wal_len + 300);
+    // A progress record may have been under way as the limit came.
+    let wal_cap = file_len(&wal).max(wal_len + 300);
 
     let refused = [
         json!({"kind": "comm_loss", "vehicle": 3}),
@@ -810,10 +812,7 @@ async fn a_full_disk_answers_507_and_recovers() {
         .get_bytes(&format!("/v1/sessions/{id}/telemetry?format=csv"))
         .await;
     assert_eq!(quick_check(&dir), "ok");
-    assert!(
-        file_len(&wal) <= wal_len + 300,
-        "the WAL grew past the limit"
-    );
+    assert!(file_len(&wal) <= wal_cap, "the WAL grew past the limit");
 
     // Room again: the same server takes writes on the same connections.
     set_file_size_limit(server.pid(), old.rlim_cur);
