@@ -17,15 +17,17 @@ use super::state::AppState;
 use crate::core::sim::VehicleState;
 use crate::recording::{self, RecordingInput};
 use crate::session::SessionError;
+use tempfile::SpooledTempFile;
 
 /// Media type of the download: MCAP has no registered type, so generic bytes.
 pub const RECORDING_CONTENT_TYPE: &str = "application/octet-stream";
 
 /// `GET /v1/sessions/{id}/recording.mcap`: the session so far (a running session is
 /// recorded up to its latest kept sample), as an attachment. The rows come from the session
-/// a piece at a time into an MCAP file in scratch space (removed from the directory as soon
-/// as it is created, so nothing is left behind), which is then streamed: the download holds
-/// a bounded buffer however long the run.
+/// a piece at a time into the MCAP file, assembled in memory up to [`SPOOL_IN_MEMORY`] and
+/// past that in an unnamed file in scratch space (nothing is left behind), which is then
+/// streamed: a download holds a bounded buffer however long the run, and a short one needs
+/// no disk at all.
 pub async fn get_session_recording(
     State(state): State<AppState>,
     connection: DownloadConnection,
@@ -56,8 +58,9 @@ pub async fn get_session_recording(
     let scratch = scratch_dir(&state);
     let (rows_tx, mut rows_rx) = mpsc::channel::<Vec<VehicleState>>(2);
     // Seconds of CPU for a long run: off the runtime's worker threads, fed piece by piece.
-    let writer = tokio::task::spawn_blocking(move || -> Result<std::fs::File, WriteFailure> {
-        let file = scratch_file(&scratch).map_err(WriteFailure::Io)?;
+    let writer = tokio::task::spawn_blocking(move || -> Result<SpooledTempFile, WriteFailure> {
+        std::fs::create_dir_all(&scratch).map_err(WriteFailure::Io)?;
+        let file = tempfile::spooled_tempfile_in(SPOOL_IN_MEMORY, &scratch);
         let rows = std::iter::from_fn(|| rows_rx.blocking_recv()).flatten();
         let sink = recording::write(
             std::io::BufWriter::new(file),
@@ -69,11 +72,8 @@ pub async fn get_session_recording(
             rows,
         )
         .map_err(WriteFailure::Recording)?;
-        let mut file = sink
-            .into_inner()
-            .map_err(|e| WriteFailure::Io(e.into_error()))?;
-        file.seek(SeekFrom::Start(0)).map_err(WriteFailure::Io)?;
-        Ok(file)
+        sink.into_inner()
+            .map_err(|e| WriteFailure::Io(e.into_error()))
     });
     let fed = async {
         while let Some(rows) = cursor.next_rows().await? {
@@ -87,12 +87,15 @@ pub async fn get_session_recording(
     drop(rows_tx);
     let written = writer.await.map_err(ApiError::internal)?;
     fed?;
-    let file = written.map_err(WriteFailure::into_api)?;
+    let mut file = written.map_err(WriteFailure::into_api)?;
     let disposition = HeaderValue::from_str(&format!(
         "attachment; filename=\"auvswarm-{name}-{id}.mcap\""
     ))
     .map_err(|e| ApiError::internal(format!("content-disposition header: {e}")))?;
-    let length = file.metadata().map(|m| m.len()).ok();
+    // The writer leaves the file at its end: its length, then back to the start to send it.
+    let length = file.stream_position().ok();
+    file.seek(SeekFrom::Start(0))
+        .map_err(|e| WriteFailure::Io(e).into_api())?;
     let mut response = (
         [
             (
@@ -121,20 +124,8 @@ fn scratch_dir(state: &AppState) -> PathBuf {
     }
 }
 
-/// A new file in `dir`, already unlinked (on Unix): it lives as long as its handle.
-fn scratch_file(dir: &std::path::Path) -> std::io::Result<std::fs::File> {
-    std::fs::create_dir_all(dir)?;
-    let path = dir.join(format!("auvswarm-recording-{}.mcap", uuid::Uuid::new_v4()));
-    let file = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create_new(true)
-        .open(&path)?;
-    if cfg!(unix) {
-        std::fs::remove_file(&path)?;
-    }
-    Ok(file)
-}
+/// Bytes of a recording assembled in memory before it moves to scratch space.
+const SPOOL_IN_MEMORY: usize = 8 << 20;
 
 enum WriteFailure {
     Io(std::io::Error),

@@ -65,12 +65,12 @@ pub(super) fn telemetry_response(
         .into_response()
 }
 
-/// A response streaming `file` from its start (the caller sets the headers), a chunk at a
-/// time; `what` names the download in the log.
+/// A response streaming `file` from where it stands (the caller sets the headers), a chunk
+/// at a time; `what` names the download in the log.
 pub(crate) fn file_response(
     state: &AppState,
     connection: DownloadConnection,
-    file: std::fs::File,
+    file: impl std::io::Read + Send + 'static,
     what: &'static str,
 ) -> Body {
     let (producer, body) = producer_and_body(state, connection);
@@ -120,7 +120,7 @@ impl Producer {
         }
     }
 
-    async fn run_file(self, file: std::fs::File, what: &'static str) {
+    async fn run_file(self, file: impl std::io::Read + Send + 'static, what: &'static str) {
         if let Err(reason) = self.stream_file(file).await {
             self.abandon(reason, what);
         }
@@ -143,12 +143,14 @@ impl Producer {
         );
     }
 
-    async fn stream_file(&self, file: std::fs::File) -> Result<(), &'static str> {
+    async fn stream_file(
+        &self,
+        file: impl std::io::Read + Send + 'static,
+    ) -> Result<(), &'static str> {
         let mut file = Some(file);
         loop {
             let mut f = file.take().expect("the file comes back with each chunk");
             let (f, chunk) = tokio::task::spawn_blocking(move || {
-                use std::io::Read;
                 let mut buf = vec![0u8; FILE_CHUNK];
                 let mut len = 0;
                 while len < buf.len() {
