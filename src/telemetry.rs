@@ -20,7 +20,11 @@ pub fn init(format: LogFormat) {
         .with_env_filter(filter)
         .with_span_events(FmtSpan::NONE)
         .with_target(true)
-        .with_ansi(std::io::stdout().is_terminal());
+        .with_ansi(std::io::stdout().is_terminal())
+        // A log line that cannot be written (its file on a full disk) is dropped: reporting
+        // it on stderr panics the logging thread when stderr is that file too, and a full
+        // disk must cost the server its logs, not its sessions.
+        .log_internal_errors(false);
     // try_init: the CLI and tests may both reach here; the first subscriber wins.
     let _ = match format {
         LogFormat::Text => builder.try_init(),

@@ -66,8 +66,10 @@ impl Server {
             .arg(dir)
             .env("RUST_LOG", "warn")
             .stdin(Stdio::null())
-            .stdout(out.try_clone().unwrap())
-            .stderr(out);
+            // Through a pipe that this process copies to the log: the child's own file-size
+            // limit (the full-disk test) must not stop it from logging.
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
         // The server is configured here alone, whatever the environment says.
         for (name, _) in std::env::vars_os() {
             if name.to_string_lossy().starts_with("AUVSWARM_") {
@@ -83,7 +85,27 @@ impl Server {
                 });
             }
         }
-        let child = cmd.spawn().unwrap();
+        let mut child = cmd.spawn().unwrap();
+        for pipe in [
+            child
+                .stdout
+                .take()
+                .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|p| Box::new(p) as Box<dyn std::io::Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let mut out = out.try_clone().unwrap();
+            // Ends when the child's end of the pipe closes (it exits or is killed).
+            std::thread::spawn(move || {
+                let mut pipe = pipe;
+                let _ = std::io::copy(&mut pipe, &mut out);
+            });
+        }
         let client = reqwest::Client::builder()
             .no_proxy()
             .timeout(WAIT)
@@ -764,10 +786,12 @@ async fn a_full_disk_answers_507_and_recovers() {
     let wal = dir.join(DATABASE_WAL);
     let wal_len = file_len(&wal);
     assert!(wal_len > 0, "no WAL in {}", dir.display());
-    // Room for a part of one more page: the next commit's frames are cut short, then fail.
-    let old = set_file_size_limit(server.pid(), wal_len + 300);
+    // No room at all: every write to any file fails, wherever in the file it lands (the WAL
+    // restarts from its start after a checkpoint, so a limit just past its length would
+    // let writes through again).
+    let old = set_file_size_limit(server.pid(), 0);
     // A progress record may have been under way as the limit came.
-    let wal_cap = file_len(&wal).max(wal_len + 300);
+    let wal_cap = file_len(&wal).max(wal_len);
 
     let refused = [
         json!({"kind": "comm_loss", "vehicle": 3}),

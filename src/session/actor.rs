@@ -17,6 +17,7 @@ use super::handle::{
     COMMAND_QUEUE, Command, EVENT_BUFFER, SessionHandle, TELEMETRY_PIECE_ROWS, TELEMETRY_SCAN_ROWS,
     TelemetryPiece, TelemetryQuery, TelemetryRead, TriggerLog,
 };
+use super::spill::Spill;
 use super::store::{Store, StoreError};
 use super::types::{
     AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
@@ -72,6 +73,8 @@ struct Actor {
     unrecorded: bool,
     /// Set once the session stands where it was (at once, or after a recovery's replay).
     rebuilt_tx: watch::Sender<bool>,
+    /// Where rows that leave the in-memory window go (with a store); None = they are lost.
+    spill: Option<Spill>,
 }
 
 /// How a session starts: fresh, or rebuilt from the store by replaying to where it was.
@@ -82,6 +85,8 @@ pub(super) struct Setup {
     pub(super) max_subscribers: usize,
     pub(super) store: Option<Arc<Store>>,
     pub(super) resume: Option<Resume>,
+    /// Scratch space for rows beyond the in-memory window; None drops them.
+    pub(super) spill_dir: Option<std::path::PathBuf>,
 }
 
 /// A recovered session's place: replay to `target`, then stand as the store recorded it.
@@ -130,6 +135,7 @@ pub(super) fn spawn(
         max_subscribers,
         store,
         resume,
+        spill_dir,
     } = setup;
     let (cmd_tx, cmd_rx) = std::sync::mpsc::sync_channel(COMMAND_QUEUE);
     // A recovered session shows its recorded status from the first moment; the replay
@@ -138,6 +144,17 @@ pub(super) fn spawn(
         Some(r) => r.info.clone(),
         None => placeholder_info(id, &sim, mode),
     };
+    let mut sim = sim;
+    let spill = spill_dir.and_then(|dir| match Spill::create(&dir) {
+        Ok(spill) => {
+            sim.keep_evicted_rows(true);
+            Some(spill)
+        }
+        Err(e) => {
+            tracing::warn!(session.id = %id, error = %e, "no scratch space: rows beyond the window will be dropped");
+            None
+        }
+    });
     let mut actor = Actor {
         id,
         mode,
@@ -161,6 +178,7 @@ pub(super) fn spawn(
         last_progress: Instant::now(),
         unrecorded: false,
         rebuilt_tx: watch::channel(resume.is_none()).0,
+        spill,
         sim,
     };
     if resume.is_none() {
@@ -248,6 +266,32 @@ fn forward_log(events_tx: &broadcast::Sender<Arc<LogEntry>>, entries: &[LogEntry
         // No receivers is fine: nobody is subscribed.
         let _ = events_tx.send(Arc::new(e.clone()));
     }
+}
+
+/// Rows one piece reads from the spill at most (about 2.9 MB of records).
+const SPILL_SCAN_ROWS: u64 = 4096;
+
+/// The first index in `lo..hi` where `before` is false (`before` true on a prefix).
+fn partition(
+    mut lo: u64,
+    mut hi: u64,
+    mut before: impl FnMut(u64) -> Result<bool, SessionError>,
+) -> Result<u64, SessionError> {
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if before(mid)? {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(lo)
+}
+
+fn spill_read_failed(e: std::io::Error) -> SessionError {
+    SessionError::Storage(format!(
+        "rows beyond the session's in-memory window cannot be read back from the data directory ({e})"
+    ))
 }
 
 /// Whether row `r` is in the answer to `q` (`ts`: the sample time).
@@ -355,13 +399,20 @@ impl Actor {
         self.recorded(r, "session status not recorded");
     }
 
+    /// Queues the running session's progress; after a status the store could not take,
+    /// records it synchronously instead, until one is taken.
     fn record_progress(&mut self) {
         let Some(store) = &self.store else {
             self.last_progress = Instant::now();
             return;
         };
-        let r = store.record_progress(&self.info_tx.borrow(), self.busy_s);
-        self.recorded(r, "session progress not recorded");
+        if self.unrecorded {
+            let r = store.record_state(&self.info_tx.borrow(), self.busy_s);
+            self.recorded(r, "session status not recorded");
+        } else {
+            store.queue_progress(&self.info_tx.borrow(), self.busy_s);
+            self.last_progress = Instant::now();
+        }
     }
 
     /// Notes the outcome of a status record: the next retry or progress record is due a
@@ -480,7 +531,8 @@ impl Actor {
         }
     }
 
-    /// One sample; records its trigger instants and forwards its log entries. False when the run ended.
+    /// One sample; records its trigger instants, forwards its log entries and spills the
+    /// rows that left the window. False when the run ended.
     fn step_once(&mut self) -> bool {
         let report = self.sim.step();
         if !report.triggers.is_empty() {
@@ -490,7 +542,20 @@ impl Actor {
             }
         }
         forward_log(&self.events_tx, report.log);
-        report.running
+        let running = report.running;
+        if let Some(spill) = &mut self.spill {
+            let rows = self.sim.take_evicted_rows();
+            if !rows.is_empty()
+                && let Err(e) = spill.append(&rows)
+            {
+                // From here on rows beyond the window are lost, as without a store; a
+                // download of them says so.
+                tracing::warn!(session.id = %self.id, error = %e, "rows beyond the window can no longer be kept on disk");
+                self.spill = None;
+                self.sim.keep_evicted_rows(false);
+            }
+        }
+        running
     }
 
     fn end(&mut self) {
@@ -572,10 +637,13 @@ impl Actor {
     /// Opens a download (takes its cut) or reads its next piece. Row indices are run-long
     /// (`telemetry_dropped` + position), so a piece finds its place however many rows the
     /// `max_rows` bound dropped meanwhile, and knows when it dropped rows of the cut.
-    fn telemetry_piece(&self, read: TelemetryRead) -> Result<TelemetryPiece, SessionError> {
+    fn telemetry_piece(&mut self, read: TelemetryRead) -> Result<TelemetryPiece, SessionError> {
         let q = &read.query;
         let rows = self.sim.telemetry();
         let dropped = self.sim.telemetry_dropped();
+        // Rows before the window are readable when every one of them was spilled.
+        let spilled_all = self.spill.as_ref().is_some_and(|s| s.rows() == dropped);
+        let readable_from = if spilled_all { 0 } else { dropped };
         let (next, end) = match read.range {
             Some(range) => range,
             // Opening takes the cut only; the rows come with the pieces.
@@ -584,21 +652,58 @@ impl Actor {
                     let fleet: Vec<u32> = self.sim.follower_ids().collect();
                     check_followers("vehicles", &fleet, ids)?;
                 }
-                // Rows are in time order: the window's ends are found by bisection, the
-                // same tests as the filter of `Command::Telemetry`.
-                let first = q
-                    .from
-                    .map_or(0, |f| rows.partition_point(|r| r.t < f - 1e-12));
-                let last =
-                    q.to.map_or(rows.len(), |t| rows.partition_point(|r| r.t <= t + 1e-12));
+                // Rows are in time order: the window's ends are found by bisection over
+                // the run-long indices, the same tests as the filter of `Command::Telemetry`.
+                let total = dropped + rows.len() as u64;
+                let mut time_of = |i: u64| -> Result<f64, SessionError> {
+                    if i >= dropped {
+                        Ok(rows[(i - dropped) as usize].t)
+                    } else {
+                        let spill = self.spill.as_mut().expect("readable only when spilled");
+                        spill.time_of(i).map_err(spill_read_failed)
+                    }
+                };
+                let first = match q.from {
+                    None => readable_from,
+                    Some(f) => partition(readable_from, total, |i| Ok(time_of(i)? < f - 1e-12))?,
+                };
+                let last = match q.to {
+                    None => total,
+                    Some(t) => partition(readable_from, total, |i| Ok(time_of(i)? <= t + 1e-12))?,
+                };
                 return Ok(TelemetryPiece {
                     rows: Vec::new(),
-                    next: dropped + first as u64,
-                    end: dropped + last.max(first) as u64,
+                    next: first,
+                    end: last.max(first),
                     last_t: rows.back().map(|r| r.t),
                 });
             }
         };
+        if next < dropped
+            && spilled_all
+            && let Some(spill) = &mut self.spill
+        {
+            // From the spill: a smaller scan, since every row is read from disk.
+            let stop = end.min(dropped).min(next + SPILL_SCAN_ROWS);
+            let ts = self.sim.sample_time();
+            let mut piece = Vec::new();
+            let mut at = next;
+            for r in spill.read(next, stop).map_err(spill_read_failed)? {
+                at += 1;
+                if telemetry_row_matches(q, ts, &r) {
+                    piece.push(r);
+                    if piece.len() == TELEMETRY_PIECE_ROWS {
+                        break;
+                    }
+                }
+            }
+            return Ok(TelemetryPiece {
+                rows: piece,
+                next: if at >= end { end } else { at },
+                end,
+                last_t: None,
+            });
+        }
         if next < dropped {
             return Err(SessionError::Conflict(format!(
                 "the session, still running, dropped rows of this download before they were \

@@ -341,6 +341,7 @@ impl SessionManager {
             autostart: false,
             max_subscribers: self.inner.limits.max_subscribers,
             store: self.inner.store.clone(),
+            spill_dir: self.spill_dir(),
             resume: Some(Resume {
                 target: s.reached,
                 info,
@@ -433,6 +434,7 @@ impl SessionManager {
             autostart: req.autostart,
             max_subscribers: limits.max_subscribers,
             store: self.inner.store.clone(),
+            spill_dir: self.spill_dir(),
             resume: None,
         };
         let handle = actor::spawn(
@@ -447,6 +449,12 @@ impl SessionManager {
             (ordinal, Entry::Live(Live::new(handle.clone(), reserved, 0))),
         );
         Ok(handle)
+    }
+
+    /// Where sessions spill rows beyond their window: the store's scratch space (none
+    /// without a store: the rows are dropped).
+    fn spill_dir(&self) -> Option<std::path::PathBuf> {
+        self.inner.store.as_ref().map(|s| s.dir().join("scratch"))
     }
 
     /// Makes `need` bytes of the telemetry budget free for session `id`: by unloading ended

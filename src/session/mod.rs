@@ -7,6 +7,7 @@
 mod actor;
 mod handle;
 mod manager;
+mod spill;
 mod store;
 mod sweeps;
 mod types;

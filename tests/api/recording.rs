@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use serde_json::{Value, json};
 
 #[path = "../support/recording_reader.rs"]
-mod reader;
+pub(crate) mod reader;
 
 use crate::helpers::{TestApp, WAIT, assert_error, spawn_app};
 

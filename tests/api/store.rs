@@ -417,3 +417,59 @@ fn retention_is_written_as_a_count_an_age_or_forever() {
         assert!(e.contains("forever"), "{bad}: {e}");
     }
 }
+
+#[tokio::test]
+async fn rows_beyond_the_window_spill_to_disk_and_download_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    // A window of 300 rows: a 3 s paper run records 1500.
+    let small = Config {
+        max_samples_kept: 300,
+        ..stored(dir.path())
+    };
+    let app = spawn_with_state(AppState::open(small).unwrap()).await;
+    let whole = crate::helpers::spawn_app().await;
+    let scenario = paper_scenario(&app, 3.0, true).await;
+    let body = json!({"scenario": scenario, "mode": "fast"});
+    let spilled = id_of(&create(&app, &body).await);
+    let kept = id_of(&create(&whole, &body).await);
+    wait_for(&app, &spilled, &["finished"]).await;
+    wait_for(&whole, &kept, &["finished"]).await;
+    for query in [
+        "",
+        "?format=csv",
+        "?from=0.5&to=2.25",
+        "?from=2.9",
+        "?to=0.3&vehicles=2,4",
+        "?every=7&format=csv",
+        "?vehicles=5&from=1",
+    ] {
+        let a = bytes(&app, &format!("/v1/sessions/{spilled}/telemetry{query}")).await;
+        let b = bytes(&whole, &format!("/v1/sessions/{kept}/telemetry{query}")).await;
+        assert!(
+            a == b,
+            "telemetry{query}: spilled rows differ from kept ones"
+        );
+    }
+    // The recordings differ in their metadata only (the scenario carries its window), so
+    // they are compared by what they hold.
+    let a = bytes(&app, &format!("/v1/sessions/{spilled}/recording.mcap")).await;
+    let b = bytes(&whole, &format!("/v1/sessions/{kept}/recording.mcap")).await;
+    let (a, b) = (
+        crate::recording::reader::read(&a),
+        crate::recording::reader::read(&b),
+    );
+    for topic in ["/auvswarm/state", "/auvswarm/control", "/auvswarm/events"] {
+        assert_eq!(a.count(topic), b.count(topic), "{topic}");
+    }
+    assert_eq!(
+        a.count("/auvswarm/state"),
+        1500,
+        "five followers, 300 samples"
+    );
+    // The spill has no name: the scratch space holds nothing a crash could leave behind.
+    let scratch = dir.path().join("scratch");
+    let left = std::fs::read_dir(&scratch).map_or(0, |d| d.count());
+    assert_eq!(left, 0);
+    app.shutdown().await.unwrap();
+    whole.shutdown().await.unwrap();
+}

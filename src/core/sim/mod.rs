@@ -107,6 +107,9 @@ pub struct Simulation {
     /// Rows dropped from the front of `telemetry` so far (`max_rows`), so a row keeps one
     /// index over the run: `telemetry_dropped() + position`.
     telemetry_dropped: u64,
+    /// Rows dropped from `telemetry` and not yet taken by [`Simulation::take_evicted_rows`],
+    /// when a caller keeps them elsewhere (a server spills them to disk); None = discarded.
+    evicted: Option<Vec<VehicleState>>,
     /// Time and current velocity of the last sample run (what the snapshot shows).
     sample_t: f64,
     sample_vc: [f64; 3],
@@ -196,6 +199,19 @@ impl Simulation {
     /// `max_rows` bound): the run-long index of the first row kept.
     pub fn telemetry_dropped(&self) -> u64 {
         self.telemetry_dropped
+    }
+    /// From now on, rows the `max_rows` bound drops are kept for [`Self::take_evicted_rows`]
+    /// (`keep = true`) or discarded (`false`, the default).
+    pub fn keep_evicted_rows(&mut self, keep: bool) {
+        self.evicted = keep.then(Vec::new);
+    }
+    /// The rows dropped since the last call, oldest first (run-long indices continue from
+    /// those taken before); empty unless [`Self::keep_evicted_rows`] is on.
+    pub fn take_evicted_rows(&mut self) -> Vec<VehicleState> {
+        self.evicted
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
     /// The current communication tree.
     pub fn tree(&self) -> &Tree {

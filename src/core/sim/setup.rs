@@ -129,6 +129,7 @@ impl Simulation {
             reconfigurations: Vec::new(),
             telemetry: VecDeque::new(),
             telemetry_dropped: 0,
+            evicted: None,
             fired: Vec::new(),
             sample_t: 0.0,
             sample_vc: [0.0; 3],

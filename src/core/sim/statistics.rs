@@ -191,9 +191,14 @@ impl Simulation {
         self.sample_vc = [vc[0], vc[1], vc[2]];
         if k.is_multiple_of(every) {
             for f in &self.followers {
-                if max_rows > 0 && self.telemetry.len() >= max_rows {
-                    self.telemetry.pop_front();
+                if max_rows > 0
+                    && self.telemetry.len() >= max_rows
+                    && let Some(old) = self.telemetry.pop_front()
+                {
                     self.telemetry_dropped += 1;
+                    if let Some(evicted) = &mut self.evicted {
+                        evicted.push(old);
+                    }
                 }
                 let row = self.vehicle_state(f);
                 self.telemetry.push_back(row);
