@@ -99,6 +99,8 @@ pub(super) struct Resume {
     pub(super) busy_s: f64,
     /// Run on after the replay (a session recorded running, under `--resume-running`).
     pub(super) run_after: bool,
+    /// An ended session's summary and event log as stored (JSON), to check the replay by.
+    pub(super) stored_results: Option<(String, String)>,
 }
 
 /// The numerical failure says what broke; the log says what changed last before it, which
@@ -367,6 +369,17 @@ impl Actor {
             if !matches!(recorded, SessionState::Finished | SessionState::Failed) {
                 self.record_end();
             }
+            if let Some(stored) = &resume.stored_results
+                && *stored != self.results_json()
+            {
+                // Deterministic replay makes this impossible unless the engine changed
+                // between the run and now (an upgrade): the results served are the new ones.
+                tracing::error!(
+                    session.id = %self.id,
+                    "the replayed results differ from the stored ones: this build computes \
+                     the session differently from the one that ran it"
+                );
+            }
         } else if resume.run_after {
             self.set_running();
         } else {
@@ -435,16 +448,26 @@ impl Actor {
         }
     }
 
-    fn record_end(&mut self) {
-        let Some(store) = &self.store else { return };
+    /// The summary (with its wall time) and the event log, as the store keeps them.
+    fn results_json(&self) -> (String, String) {
         let mut summary = self.sim.summary();
         summary.wall_time_s = Some(self.busy_s);
         let events = EventLog {
             applied: self.sim.event_log().to_vec(),
             pending: self.sim.pending_events(),
         };
-        let summary = serde_json::to_string(&summary).expect("a summary serializes");
-        let events = serde_json::to_string(&events).expect("an event log serializes");
+        (
+            serde_json::to_string(&summary).expect("a summary serializes"),
+            serde_json::to_string(&events).expect("an event log serializes"),
+        )
+    }
+
+    fn record_end(&mut self) {
+        if self.store.is_none() {
+            return;
+        }
+        let (summary, events) = self.results_json();
+        let Some(store) = &self.store else { return };
         let r = store.record_end(&self.info_tx.borrow(), self.busy_s, &summary, &events);
         self.recorded(r, "session results not recorded");
     }

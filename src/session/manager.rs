@@ -335,6 +335,11 @@ impl SessionManager {
         if info.state == SessionState::Running && !run_after {
             info.state = SessionState::Paused;
         }
+        // An ended session's stored results: the replay is checked against them.
+        let stored_results = match (&self.inner.store, ended(s.info.state)) {
+            (Some(store), true) => store.results(s.id).ok().flatten(),
+            _ => None,
+        };
         let setup = Setup {
             id: s.id,
             mode: s.info.mode,
@@ -347,6 +352,7 @@ impl SessionManager {
                 info,
                 busy_s: s.busy_s,
                 run_after,
+                stored_results,
             }),
         };
         actor::spawn(

@@ -100,6 +100,24 @@ async fn ended_sessions_come_back_byte_identical() {
     // Listed from the store alone, before anything rebuilds it.
     assert_eq!(bytes(&app, "/v1/sessions").await, list_before);
     let after = results(&app, &id).await;
+    // What the store kept at the end is what the server serves (and what a rebuild is
+    // checked against).
+    let (summary, events): (String, String) =
+        rusqlite::Connection::open(dir.path().join(auvswarm::session::DATABASE_FILE))
+            .unwrap()
+            .query_row(
+                "SELECT summary, events FROM sessions WHERE id = ?1",
+                [&id],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )
+            .unwrap();
+    let served: Value = serde_json::from_slice(&after[1].1).unwrap();
+    let stored: Value = serde_json::from_str(&summary).unwrap();
+    assert_eq!(served["summary"], stored);
+    let served: Value = serde_json::from_slice(&after[2].1).unwrap();
+    let stored: Value = serde_json::from_str(&events).unwrap();
+    assert_eq!(served["events"], stored["applied"]);
+    assert_eq!(served["pending"], stored["pending"]);
     for ((path, a), (_, b)) in before.iter().zip(&after) {
         assert!(
             a == b,
