@@ -1034,14 +1034,18 @@ paths:
       operationId: get_session_recording
       summary: The session as an MCAP recording (Foxglove)
       description: |
-        The session's kept telemetry (at most `max_samples_kept` rows) and its event log as
-        an MCAP file with JSON messages and JSON Schemas, one channel per signal group:
+        The session's telemetry (every row recorded, when the server has a store: rows beyond
+        the in-memory window are read back from it; otherwise the `max_samples_kept` rows kept)
+        and its event log as an MCAP file with JSON messages and JSON Schemas, one channel per signal group:
         `/auvswarm/state`, `/auvswarm/control`, `/auvswarm/observer`, `/auvswarm/triggers`,
         `/auvswarm/events`, and Foxglove's `/tf` (`foxglove.FrameTransforms`) and `/scene`
         (`foxglove.SceneUpdate`). Log times are simulated time in ns. A metadata record
         `auvswarm` holds the scenario (JSON), the seed, the injected events and the version.
         A running session is recorded up to its latest kept sample. The same scenario, seed
         and events give the same bytes. The layout is documented in `docs/recordings.md`.
+        The body streams, with a `Content-Length`: the file is assembled first (in memory up
+        to 8 MiB, past that in the data directory's scratch space), then sent in chunks; no
+        room to assemble it is 507 `insufficient_storage`.
       tags: [sessions]
       responses:
         "200":
@@ -1061,6 +1065,8 @@ paths:
         "404":
           $ref: "#/components/responses/Error"
         "410":
+          $ref: "#/components/responses/Error"
+        "507":
           $ref: "#/components/responses/Error"
         default:
           $ref: "#/components/responses/Error"
@@ -1412,7 +1418,12 @@ components:
       name: id
       in: path
       required: true
-      description: The session's id (a UUID); anything else names no session (404 `session_not_found`).
+      description: |
+        The session's id (a UUID); anything else names no session (404 `session_not_found`).
+        A session the server holds in its store only (recovered after a restart, or unloaded
+        from memory after it ended) is rebuilt by replay when a route needs more than its
+        status: the request waits for it up to 10 s, then gets 503 `busy` to retry, and a
+        rebuild that does not fit in the telemetry budget is 429 `too_many_requests`.
       schema:
         type: string
         format: uuid
