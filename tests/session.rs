@@ -339,7 +339,8 @@ async fn a_download_reads_the_cut_it_opened_or_says_its_rows_were_dropped() {
     let mut cursor = h.telemetry_cursor(None, None, 1, None).await.unwrap();
     let mut got = cursor.next_rows().await.unwrap().unwrap();
     assert_eq!(got.len(), piece);
-    step(50).await.unwrap();
+    // Five followers: half a piece's rows dropped, all of them already read.
+    step((piece / 10) as u64).await.unwrap();
     while let Some(rows) = cursor.next_rows().await.unwrap() {
         got.extend(rows);
     }

@@ -80,8 +80,9 @@ pub(super) struct TelemetryQuery {
 }
 
 /// Rows of one [`TelemetryCursor::next_rows`] at most: small enough that the session is
-/// held for well under a millisecond and a download in flight holds a few hundred kB.
-pub const TELEMETRY_PIECE_ROWS: usize = 512;
+/// held for well under a millisecond and a download in flight holds about a megabyte (four
+/// pieces of about 250 kB as JSON); 512 doubled the memory of four downloads at once.
+pub const TELEMETRY_PIECE_ROWS: usize = 128;
 /// Rows one piece looks at at most, so a narrow filter (one vehicle of hundreds) never
 /// holds the session for a scan of everything kept.
 pub(super) const TELEMETRY_SCAN_ROWS: usize = 32_768;
