@@ -115,13 +115,13 @@ pub async fn get_session_recording(
     Ok(response)
 }
 
-/// Where downloads are assembled: the store's directory when there is one (the disk the
-/// operator sized for this), else the system's temporary directory.
+/// Where downloads are assembled: the data directory's scratch space when there is a store
+/// (the disk the operator sized for this), else the system's temporary directory.
 fn scratch_dir(state: &AppState) -> PathBuf {
-    match state.store() {
-        Some(store) => store.dir().join("scratch"),
-        None => std::env::temp_dir(),
-    }
+    state
+        .sessions()
+        .scratch_dir()
+        .unwrap_or_else(std::env::temp_dir)
 }
 
 /// Bytes of a recording assembled in memory before it moves to scratch space.

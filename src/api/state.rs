@@ -34,7 +34,6 @@ struct Inner {
     sessions: SessionManager,
     sweeps: SweepManager,
     session_metrics: SessionMetrics,
-    store: Option<Arc<Store>>,
 }
 
 impl AppState {
@@ -47,6 +46,7 @@ impl AppState {
         } else {
             Some(Arc::new(Store::open(&config.data_dir)?))
         };
+        let dir = store.as_ref().map(|s| s.dir().display().to_string());
         let state = Self::with_store(config, store);
         state.sessions().spawn_housekeeping(HOUSEKEEPING_EVERY);
         let started = std::time::Instant::now();
@@ -54,9 +54,9 @@ impl AppState {
             sessions,
             were_running,
         } = state.sessions().recover(state.config().resume_running)?;
-        if let Some(store) = &state.inner.store {
+        if let Some(dir) = dir {
             tracing::info!(
-                store.dir = %store.dir().display(),
+                store.dir = %dir,
                 sessions,
                 were_running,
                 recovery.s = started.elapsed().as_secs_f64(),
@@ -84,7 +84,7 @@ impl AppState {
             config.session_limits(),
             tasks.clone(),
             shutdown.clone(),
-            store.clone(),
+            store,
         );
         let sweeps = SweepManager::new(config.sweep_limits(), tasks.clone(), shutdown.clone());
         let ready = Arc::new(AtomicBool::new(true));
@@ -108,14 +108,8 @@ impl AppState {
                 sessions,
                 sweeps,
                 session_metrics,
-                store,
             }),
         }
-    }
-
-    /// The store, unless the server is ephemeral.
-    pub fn store(&self) -> Option<&Arc<Store>> {
-        self.inner.store.as_ref()
     }
 
     /// The configuration the server was started with.

@@ -346,7 +346,7 @@ impl SessionManager {
             autostart: false,
             max_subscribers: self.inner.limits.max_subscribers,
             store: self.inner.store.clone(),
-            spill_dir: self.spill_dir(),
+            spill_dir: self.scratch_dir(),
             resume: Some(Resume {
                 target: s.reached,
                 info,
@@ -440,7 +440,7 @@ impl SessionManager {
             autostart: req.autostart,
             max_subscribers: limits.max_subscribers,
             store: self.inner.store.clone(),
-            spill_dir: self.spill_dir(),
+            spill_dir: self.scratch_dir(),
             resume: None,
         };
         let handle = actor::spawn(
@@ -457,9 +457,9 @@ impl SessionManager {
         Ok(handle)
     }
 
-    /// Where sessions spill rows beyond their window: the store's scratch space (none
-    /// without a store: the rows are dropped).
-    fn spill_dir(&self) -> Option<std::path::PathBuf> {
+    /// The data directory's scratch space, where rows beyond a session's window spill and
+    /// large downloads are assembled (none without a store).
+    pub fn scratch_dir(&self) -> Option<std::path::PathBuf> {
         self.inner.store.as_ref().map(|s| s.dir().join("scratch"))
     }
 
