@@ -478,6 +478,16 @@ impl SessionManager {
         if used(map) + need <= budget {
             return Ok(());
         }
+        if need > budget {
+            // No unloading could make room: leave the other sessions loaded.
+            return Err(SessionError::LimitReached(format!(
+                "this session needs {} of telemetry (the most rows its run can keep), more \
+                 than the server's whole telemetry budget of {}; ask for fewer followers, a \
+                 shorter run or a larger telemetry.every",
+                bytes_text(need),
+                bytes_text(budget)
+            )));
+        }
         if self.inner.store.is_some() {
             let mut idle: Vec<(u64, Uuid)> = map
                 .iter()

@@ -308,6 +308,20 @@ async fn the_telemetry_budget_holds_unloading_ended_sessions_first() {
     let ended = id_of(&create(&app, &fast).await);
     wait_for(&app, &ended, &["finished"]).await;
     let summary = bytes(&app, &format!("/v1/sessions/{ended}/summary")).await;
+    // A session larger than the whole budget is refused without unloading the ended one.
+    let long = paper_scenario(&app, 30.0, false).await;
+    let r = app
+        .post_json("/v1/sessions", &json!({"scenario": long, "mode": "fast"}))
+        .await;
+    assert_eq!(r.status(), 429);
+    let body: Value = r.json().await.unwrap();
+    let msg = body["error"]["message"].as_str().unwrap();
+    assert!(
+        msg.contains("more than the server's whole telemetry budget"),
+        "{msg}"
+    );
+    let m = app.get("/metrics").await.text().await.unwrap();
+    assert_eq!(metric(&m, "auvswarm_sessions_unloaded_total"), 0.0, "{m}");
     let a = id_of(&create(&app, &held).await);
     // No room for a third: the ended one nobody reads goes back to the store.
     let b = id_of(&create(&app, &held).await);
