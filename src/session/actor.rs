@@ -463,11 +463,10 @@ impl Actor {
     }
 
     fn record_end(&mut self) {
-        if self.store.is_none() {
+        let Some(store) = self.store.clone() else {
             return;
-        }
+        };
         let (summary, events) = self.results_json();
-        let Some(store) = &self.store else { return };
         let r = store.record_end(&self.info_tx.borrow(), self.busy_s, &summary, &events);
         self.recorded(r, "session results not recorded");
     }

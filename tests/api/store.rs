@@ -24,6 +24,18 @@ async fn start(dir: &Path) -> TestApp {
     spawn_with_state(AppState::open(stored(dir)).expect("the store opens")).await
 }
 
+/// DELETE the session; the status.
+async fn delete(app: &TestApp, id: &str) -> u16 {
+    let url = app.url(&format!("/v1/sessions/{id}"));
+    app.client
+        .delete(url)
+        .send()
+        .await
+        .unwrap()
+        .status()
+        .as_u16()
+}
+
 async fn bytes(app: &TestApp, path: &str) -> Vec<u8> {
     let r = app.get(path).await;
     assert_eq!(r.status(), 200, "{path}");
@@ -203,13 +215,7 @@ async fn deleted_sessions_stay_deleted_and_new_ids_follow_the_old_ones() {
     let body = json!({"scenario": scenario, "mode": "fast", "autostart": false});
     let kept = id_of(&create(&app, &body).await);
     let gone = id_of(&create(&app, &body).await);
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/sessions/{gone}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 204);
+    assert_eq!(delete(&app, &gone).await, 204);
     app.shutdown().await.unwrap();
 
     let app = start(dir.path()).await;
@@ -226,13 +232,7 @@ async fn deleted_sessions_stay_deleted_and_new_ids_follow_the_old_ones() {
     let s = get_json(&app, &format!("/v1/sessions/{kept}")).await;
     assert_eq!(s["session"]["state"], "created");
     // A dormant session deleted without being rebuilt.
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/sessions/{kept}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 204);
+    assert_eq!(delete(&app, &kept).await, 204);
     app.shutdown().await.unwrap();
     let app = start(dir.path()).await;
     let list = get_json(&app, "/v1/sessions").await;
@@ -351,13 +351,7 @@ async fn the_telemetry_budget_holds_unloading_ended_sessions_first() {
     assert_eq!(s["session"]["state"], "finished");
     let r = app.get(&format!("/v1/sessions/{ended}/summary")).await;
     assert_eq!(r.status(), 429);
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/sessions/{b}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 204);
+    assert_eq!(delete(&app, &b).await, 204);
     // Room again: rebuilt by replay, the same bytes as before it was unloaded.
     assert_eq!(
         bytes(&app, &format!("/v1/sessions/{ended}/summary")).await,
@@ -382,13 +376,7 @@ async fn an_ephemeral_server_refuses_what_does_not_fit() {
     // Without a store an ended session cannot be unloaded: it holds its share until deleted.
     let r = app.post_json("/v1/sessions", &fast).await;
     assert_eq!(r.status(), 429);
-    let r = app
-        .client
-        .delete(app.url(&format!("/v1/sessions/{first}")))
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 204);
+    assert_eq!(delete(&app, &first).await, 204);
     create(&app, &fast).await;
     app.shutdown().await.unwrap();
 }
