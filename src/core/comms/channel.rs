@@ -8,7 +8,7 @@
 use std::collections::BTreeMap;
 
 use rand::RngExt;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::core::error::SimError;
 use crate::core::rng::{self, SimRng};
@@ -33,7 +33,7 @@ pub fn link_stream(from: u32, to: u32) -> Option<u64> {
 }
 
 /// Why a packet did not arrive.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DropReason {
     /// Beyond the `range` model's `max_m`.
@@ -65,7 +65,7 @@ impl DropReason {
 }
 
 /// Packets lost on a link, by reason.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DropCounts {
     /// Beyond range.
     pub range: u64,
@@ -91,6 +91,16 @@ impl DropCounts {
             DropReason::BitErrors => self.bit_errors += 1,
             DropReason::Busy => self.busy += 1,
         }
+    }
+
+    /// Adds `other`'s counts to these.
+    pub fn merge(&mut self, other: &DropCounts) {
+        self.range += other.range;
+        self.half_duplex += other.half_duplex;
+        self.collision += other.collision;
+        self.burst += other.burst;
+        self.bit_errors += other.bit_errors;
+        self.busy += other.busy;
     }
 
     /// Every packet lost, whatever the reason.
@@ -155,7 +165,7 @@ impl NodeStats {
 }
 
 /// A link's figures for a summary.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinkSummary {
     /// Sender id.
     pub from: u32,
@@ -176,7 +186,7 @@ pub struct LinkSummary {
 }
 
 /// A node's figures for a summary.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NodeSummary {
     /// Vehicle id.
     pub id: u32,

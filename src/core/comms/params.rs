@@ -35,7 +35,7 @@ pub enum CommsParams {
     #[default]
     Ideal,
     /// An acoustic modem channel: delay, bandwidth, half duplex, collisions and loss.
-    Acoustic(AcousticParams),
+    Acoustic(Box<AcousticParams>),
 }
 
 /// The acoustic channel as a scenario gives it; `None` fields take the preset's value or
@@ -67,6 +67,118 @@ pub struct AcousticParams {
     /// Optional bursty loss on top of the error model, one Gilbert–Elliott chain per link.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub burst: Option<BurstParams>,
+    /// When each vehicle broadcasts its state message (default: every second, in TDMA slots).
+    #[serde(default)]
+    pub messages: MessageSchedule,
+    /// A link with no packet across it, either way, for this long is lost, s (default 5).
+    #[serde(default = "default_stale_s")]
+    pub stale_s: f64,
+    /// A child predicts its parent forward over the message's age instead of holding it
+    /// (default false).
+    #[serde(default)]
+    pub predict: bool,
+    /// The edge weight Prim rebuilds the tree with (default `distance`).
+    #[serde(default)]
+    pub link_weight: LinkWeight,
+}
+
+fn default_stale_s() -> f64 {
+    5.0
+}
+
+/// Every `trigger` a `messages` section takes.
+pub const MESSAGE_TRIGGERS: [&str; 2] = ["periodic", "event"];
+
+/// When a vehicle (and the leader) broadcasts its state message.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "trigger", rename_all = "snake_case")]
+pub enum MessageSchedule {
+    /// Every `period_s`; with `tdma` each node in its own slot of the period.
+    Periodic(PeriodicMessages),
+    /// When the state has moved from what the receivers reconstruct by more than a threshold.
+    Event(EventMessages),
+}
+
+impl Default for MessageSchedule {
+    fn default() -> Self {
+        MessageSchedule::Periodic(PeriodicMessages {
+            period_s: default_period_s(),
+            tdma: true,
+        })
+    }
+}
+
+/// Periodic state messages.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicMessages {
+    /// Time between two messages of one node, s (default 1).
+    #[serde(default = "default_period_s")]
+    pub period_s: f64,
+    /// Node j of n + 1 (the leader first, then the followers in scenario order) sends at
+    /// `j · period_s / (n + 1)` into each period, so broadcasts take turns (default true);
+    /// false sends every node at once.
+    #[serde(default = "default_true")]
+    pub tdma: bool,
+}
+
+fn default_period_s() -> f64 {
+    1.0
+}
+
+/// Event-triggered state messages: a node sends when `‖η̇ − η̇̂‖ > threshold · ‖η̇‖ +
+/// floor_rate` or `‖η − η̂‖ > floor_pose`, where `η̂`, `η̇̂` are what its receivers make of its
+/// last message (held, or predicted under `predict`), no sooner than `min_interval_s` after
+/// its last message and no later than `max_interval_s` (a heartbeat that keeps links alive).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventMessages {
+    /// Relative threshold δ on the rate, dimensionless (default 0.1).
+    #[serde(default = "default_threshold")]
+    pub threshold: f64,
+    /// Absolute part of the rate threshold, m/s and rad/s (default 0.05).
+    #[serde(default = "default_floor_rate")]
+    pub floor_rate: f64,
+    /// Pose threshold, m and rad (default 0.5).
+    #[serde(default = "default_floor_pose")]
+    pub floor_pose: f64,
+    /// Shortest time between two messages of one node, s (default 0.25).
+    #[serde(default = "default_min_interval")]
+    pub min_interval_s: f64,
+    /// Longest time between two messages of one node, s (default 2).
+    #[serde(default = "default_max_interval")]
+    pub max_interval_s: f64,
+}
+
+fn default_threshold() -> f64 {
+    0.1
+}
+fn default_floor_rate() -> f64 {
+    0.05
+}
+fn default_floor_pose() -> f64 {
+    0.5
+}
+fn default_min_interval() -> f64 {
+    0.25
+}
+fn default_max_interval() -> f64 {
+    2.0
+}
+
+/// Every `link_weight` Prim takes.
+pub const LINK_WEIGHTS: [&str; 2] = ["distance", "etx"];
+
+/// The weight of a usable link when Prim rebuilds the tree over the channel.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkWeight {
+    /// The distance under the reconfiguration metric, as on the ideal channel.
+    #[default]
+    Distance,
+    /// That distance times the link's expected transmission count `1 / (r_ab · r_ba)`, from
+    /// the delivery ratios its two ends measure from sequence-number gaps.
+    Etx,
 }
 
 fn default_sound_speed() -> f64 {
@@ -159,7 +271,25 @@ impl<'de> Deserialize<'de> for CommsParams {
         let model = take_tag(&mut map, "model", &COMMS_MODELS).map_err(D::Error::custom)?;
         match model.as_str() {
             "ideal" => no_fields(map).map(|()| CommsParams::Ideal),
-            _ => fields::<AcousticParams>(map).map(CommsParams::Acoustic),
+            _ => fields::<AcousticParams>(map).map(|a| CommsParams::Acoustic(Box::new(a))),
+        }
+        .map_err(D::Error::custom)
+    }
+}
+
+impl<'de> Deserialize<'de> for MessageSchedule {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use crate::core::de::{fields, object, take_tag};
+        use serde::de::Error;
+
+        let mut map = object(serde_json::Value::deserialize(d)?, |_| {
+            "messages is an object like {\"trigger\": \"periodic\", \"period_s\": 1}; trigger is one of \"periodic\", \"event\"".into()
+        })
+        .map_err(D::Error::custom)?;
+        let trigger = take_tag(&mut map, "trigger", &MESSAGE_TRIGGERS).map_err(D::Error::custom)?;
+        match trigger.as_str() {
+            "periodic" => fields::<PeriodicMessages>(map).map(MessageSchedule::Periodic),
+            _ => fields::<EventMessages>(map).map(MessageSchedule::Event),
         }
         .map_err(D::Error::custom)
     }
@@ -275,11 +405,15 @@ impl CommsParams {
         matches!(self, CommsParams::Ideal)
     }
 
-    /// Range checks; `field` prefixes the reported location (e.g. `comms`).
-    pub fn validate(&self, field: &str) -> Result<(), SimError> {
+    /// Range checks against the control sample `ts_s`; `field` prefixes the reported location
+    /// (e.g. `comms`).
+    pub fn validate(&self, field: &str, ts_s: f64) -> Result<(), SimError> {
         match self {
             CommsParams::Ideal => Ok(()),
-            CommsParams::Acoustic(a) => a.resolve(field).map(|_| ()),
+            CommsParams::Acoustic(a) => {
+                a.resolve(field)?;
+                a.protocol(field, ts_s).map(|_| ())
+            }
         }
     }
 }
@@ -388,6 +522,104 @@ impl AcousticParams {
             interference_range_m: self.interference_range_m,
             error,
             burst: self.burst.clone(),
+        })
+    }
+}
+
+/// Longest `stale_s` and message interval accepted, s.
+pub const MAX_PROTOCOL_S: f64 = 3600.0;
+
+/// How the vehicles use the acoustic channel, checked: the message schedule, link timeout,
+/// prediction and Prim's link weight.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    /// When nodes send.
+    pub messages: MessageSchedule,
+    /// Link timeout, s.
+    pub stale_s: f64,
+    /// Predict the parent over the message's age.
+    pub predict: bool,
+    /// Prim's edge weight.
+    pub link_weight: LinkWeight,
+}
+
+impl MessageSchedule {
+    /// The longest a node can go between two messages, s.
+    pub fn longest_interval_s(&self) -> f64 {
+        match self {
+            MessageSchedule::Periodic(p) => p.period_s,
+            MessageSchedule::Event(e) => e.max_interval_s,
+        }
+    }
+}
+
+impl AcousticParams {
+    /// The protocol's values, checked against the control sample `ts_s`; `field` prefixes the
+    /// reported location.
+    pub fn protocol(&self, field: &str, ts_s: f64) -> Result<Protocol, SimError> {
+        let f = |name: &str| format!("{field}.{name}");
+        match &self.messages {
+            MessageSchedule::Periodic(p) => {
+                check_range(
+                    f("messages.period_s"),
+                    p.period_s,
+                    ts_s,
+                    MAX_PROTOCOL_S,
+                    " s (at least the control sample ts_s)",
+                )?;
+            }
+            MessageSchedule::Event(e) => {
+                check_range(f("messages.threshold"), e.threshold, 0.0, 10.0, "")?;
+                check_range(
+                    f("messages.floor_rate"),
+                    e.floor_rate,
+                    0.0,
+                    100.0,
+                    " m/s and rad/s",
+                )?;
+                check_range(
+                    f("messages.floor_pose"),
+                    e.floor_pose,
+                    0.0,
+                    1.0e4,
+                    " m and rad",
+                )?;
+                check_range(
+                    f("messages.min_interval_s"),
+                    e.min_interval_s,
+                    ts_s,
+                    MAX_PROTOCOL_S,
+                    " s (at least the control sample ts_s)",
+                )?;
+                if !(e.max_interval_s.is_finite()
+                    && e.max_interval_s >= e.min_interval_s
+                    && e.max_interval_s <= MAX_PROTOCOL_S)
+                {
+                    return Err(SimError::invalid(
+                        f("messages.max_interval_s"),
+                        format!(
+                            "must be between min_interval_s ({} s) and {MAX_PROTOCOL_S} s, got {}",
+                            e.min_interval_s, e.max_interval_s
+                        ),
+                    ));
+                }
+            }
+        }
+        let longest = self.messages.longest_interval_s();
+        if !(self.stale_s.is_finite() && self.stale_s > longest && self.stale_s <= MAX_PROTOCOL_S) {
+            return Err(SimError::invalid(
+                f("stale_s"),
+                format!(
+                    "must be above the longest time between two messages ({longest} s, or every link would time out between them) and at most {MAX_PROTOCOL_S} s, got {}",
+                    self.stale_s
+                ),
+            ));
+        }
+        Ok(Protocol {
+            messages: self.messages.clone(),
+            stale_s: self.stale_s,
+            predict: self.predict,
+            link_weight: self.link_weight,
         })
     }
 }

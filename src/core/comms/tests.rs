@@ -29,7 +29,7 @@ fn chan(p: &CommsParams, seed: u64) -> Channel<u32> {
 
 fn err_of(v: serde_json::Value) -> (String, String) {
     let p: CommsParams = serde_json::from_value(v).expect("decodes");
-    match p.validate("comms") {
+    match p.validate("comms", 0.01) {
         Err(crate::core::error::SimError::Invalid { field, message }) => (field, message),
         other => panic!("expected a validation error, got {other:?}"),
     }
@@ -467,11 +467,11 @@ fn validation_names_the_field_and_the_valid_range() {
     assert!(m.contains("between 1 and 2"), "{m}");
 
     // The presets themselves are valid.
-    assert!(evologics(json!({})).validate("comms").is_ok());
+    assert!(evologics(json!({})).validate("comms", 0.01).is_ok());
     assert!(
         params(json!({"model": "acoustic", "preset": "whoi-micromodem-psk",
             "error": {"model": "snr", "source_level_db": 185, "noise_level_db": 60, "carrier_khz": 25}}))
-        .validate("comms")
+        .validate("comms", 0.01)
         .is_ok()
     );
 }

@@ -13,6 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::core::comms::CommsParams;
 use crate::core::control::ControllerConfig;
 use crate::core::observer::EsoParams;
 use crate::core::vehicle::ExternalForce;
@@ -47,6 +48,9 @@ pub use validate::{Checked, Warning, check_finite};
 
 /// Largest number of followers a scenario may have.
 pub const MAX_FOLLOWERS: usize = 1000;
+/// Largest number of followers on an acoustic channel: every node broadcasts to every
+/// other, so its work per message round grows as the square of the swarm.
+pub const MAX_ACOUSTIC_FOLLOWERS: usize = 100;
 /// Largest number of control samples a scenario may ask for.
 pub const MAX_SAMPLES: u64 = 50_000_000;
 
@@ -109,6 +113,10 @@ pub struct Scenario {
     /// Telemetry and summary options.
     #[serde(default)]
     pub telemetry: TelemetryParams,
+    /// The communication channel between the vehicles (default ideal: the paper's instant,
+    /// lossless links; docs/comms.md).
+    #[serde(default, skip_serializing_if = "CommsParams::is_ideal")]
+    pub comms: CommsParams,
 }
 
 fn default_name() -> String {

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::Deserialize;
 
+use crate::core::comms::CommsParams;
 use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
 use crate::core::observer::EsoParams;
@@ -250,6 +251,7 @@ pub fn paper() -> Scenario {
             },
         ],
         telemetry: TelemetryParams::default(),
+        comms: CommsParams::default(),
     }
 }
 

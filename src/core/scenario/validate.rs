@@ -12,8 +12,8 @@ use crate::core::math::Vector6;
 
 use super::events::{check_slot_place, event_sample};
 use super::{
-    Event, FollowerSpec, IntegrationParams, IntegrationScheme, MAX_FOLLOWERS, MAX_SAMPLES,
-    Scenario, TreeSpec, default_ts,
+    Event, FollowerSpec, IntegrationParams, IntegrationScheme, MAX_ACOUSTIC_FOLLOWERS,
+    MAX_FOLLOWERS, MAX_SAMPLES, Scenario, TreeSpec, default_ts,
 };
 
 /// Errors unless `x` is finite.
@@ -271,6 +271,31 @@ impl Scenario {
         )?;
         check_finite("telemetry.final_window_s", self.telemetry.final_window_s)?;
         self.observer.validate("observer")?;
+        self.comms.validate("comms", self.ts_s)?;
+        if !self.comms.is_ideal() && self.followers.len() > MAX_ACOUSTIC_FOLLOWERS {
+            return Err(SimError::invalid(
+                "comms",
+                format!(
+                    "the acoustic channel takes at most {MAX_ACOUSTIC_FOLLOWERS} followers (every node broadcasts to every other), got {}; use {{\"model\": \"ideal\"}} for larger swarms",
+                    self.followers.len()
+                ),
+            ));
+        }
+        if !self.comms.is_ideal()
+            && let Some(f) = self
+                .followers
+                .iter()
+                .find(|f| f.id > crate::core::comms::MAX_NODE_ID)
+        {
+            return Err(SimError::invalid(
+                "comms",
+                format!(
+                    "the acoustic channel takes follower ids up to {}, got {}",
+                    crate::core::comms::MAX_NODE_ID,
+                    f.id
+                ),
+            ));
+        }
         for (i, e) in self.events.iter().enumerate() {
             let field = format!("events[{i}]");
             // Scheduled before the run: only the time rule, not the end (a shortened copy

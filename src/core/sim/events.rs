@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use super::{LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation};
+use super::{LinkReport, LogEntry, Reconfiguration, ReconfigurationCause, SimStatus, Simulation};
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, SlotAssignment, Tree, formation_error};
 use crate::core::math::Vector6;
@@ -205,8 +205,43 @@ impl Simulation {
         t: f64,
         k: u64,
     ) -> Result<(), SimError> {
+        self.reconfigure(cause, vehicle, assignment, Vec::new(), t, k)
+    }
+
+    /// A rebuild the channel caused, with the links that caused it.
+    pub(super) fn rebuild_with_links(
+        &mut self,
+        cause: ReconfigurationCause,
+        vehicle: Option<u32>,
+        links: Vec<LinkReport>,
+        t: f64,
+        k: u64,
+    ) -> Result<(), SimError> {
+        self.reconfigure(cause, vehicle, None, links, t, k)
+    }
+
+    fn reconfigure(
+        &mut self,
+        cause: ReconfigurationCause,
+        vehicle: Option<u32>,
+        assignment: Option<SlotAssignment>,
+        links: Vec<LinkReport>,
+        t: f64,
+        k: u64,
+    ) -> Result<(), SimError> {
         let old = self.tree.clone();
-        let tree = if self.scenario.reconfiguration.rebuild_tree || assignment.is_some() {
+        let tree = if self.comms.is_some() {
+            // Over the channel the tree can only use the links up now, whatever
+            // `rebuild_tree` says (docs/comms.md).
+            let (tree, linked) = self.plan_linked_topology(assignment.is_some())?;
+            for (f, linked) in self.followers.iter_mut().zip(linked) {
+                if f.active() && !linked {
+                    f.stats.left_formation(t);
+                }
+                f.linked = linked;
+            }
+            tree
+        } else if self.scenario.reconfiguration.rebuild_tree || assignment.is_some() {
             self.plan_topology(assignment.is_some())?
         } else {
             // Keep the tree; a follower whose parent left is reattached to the leader.
@@ -257,6 +292,7 @@ impl Simulation {
             assignment: assign,
             assignment_cost: assign_cost,
             unassigned,
+            links,
         };
         self.reconfigurations.push(r.clone());
         self.log.push(LogEntry {

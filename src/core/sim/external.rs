@@ -82,6 +82,10 @@ pub struct ParentState {
     pub eta: [f64; 6],
     /// Its earth-frame rate (the observer's estimate for a follower).
     pub eta_dot: [f64; 6],
+    /// Over the acoustic channel, the age of the message these come from, s (absent on the
+    /// ideal channel, where they are the parent's own).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message_age_s: Option<f64>,
 }
 
 /// Observer estimates.
@@ -129,7 +133,12 @@ impl Simulation {
             return;
         }
         let (k, t) = (self.step, self.time());
-        if let Err(e) = self.apply_due_events(k, t) {
+        // The channel's deliveries and link checks too, so the observation sees the tree
+        // the sample controls under; `step` finds nothing left to do at this sample.
+        let due = self
+            .apply_due_events(k, t)
+            .and_then(|()| self.receive_and_check_links(t, k));
+        if let Err(e) = due {
             self.status = super::SimStatus::Failed {
                 reason: format!("t = {t:.3} s: {e}"),
             };
@@ -173,7 +182,8 @@ impl Simulation {
                         format!("follower {id} is not under an external controller"),
                     )
                 })?;
-                let (parent, x1_p, x2_p, acc_p, off_p) = self.parent_reference(i, &leader);
+                let (parent, x1_p, x2_p, acc_p, off_p, message_age_s) =
+                    self.parent_reference(i, t, &leader);
                 let slot = f.slot.unwrap_or([0.0; 3]);
                 let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
                 let (rho, lower, upper) = ext.bound_at(t);
@@ -194,6 +204,7 @@ impl Simulation {
                         id: parent,
                         eta: arr6(&x1_p),
                         eta_dot: arr6(&x2_p),
+                        message_age_s,
                     },
                     z1: arr6(&z1),
                     z2: arr6(&(f.eso.x2_hat - x2_p)),

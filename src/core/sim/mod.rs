@@ -25,6 +25,7 @@ use crate::core::vehicle::current::Current;
 use crate::core::vehicle::params::VehicleModel;
 use crate::core::vehicle::{Plant, PlantState};
 
+mod comms;
 mod events;
 mod external;
 mod output;
@@ -33,6 +34,9 @@ mod statistics;
 mod stepping;
 
 pub use crate::core::scenario::step_for_time;
+pub use comms::{
+    CommsState, CommsSummary, DELIVERY_RATIO_SMOOTHING, FollowerComms, LinkView, PacketRecord,
+};
 pub use external::{Estimate, ExternalCommand, Faults, Observation, ParentState, Reference};
 pub use output::*;
 pub use stepping::PARALLEL_FOLLOWERS;
@@ -51,6 +55,8 @@ struct Follower {
     controller: Box<dyn Controller>,
     slot: Option<[f64; 3]>,
     comm: bool,
+    /// The leader reaches it through links up (always on the ideal channel).
+    linked: bool,
     tau_cmd: Vector6,
     tau_sat: Vector6,
     tau_act: Vector6,
@@ -68,7 +74,7 @@ struct Follower {
 
 impl Follower {
     fn active(&self) -> bool {
-        self.comm && self.slot.is_some()
+        self.comm && self.linked && self.slot.is_some()
     }
 }
 
@@ -127,6 +133,8 @@ pub struct Simulation {
     scheduled_commands: VecDeque<ExternalCommand>,
     /// The commands come from a record, not a client.
     replaying: bool,
+    /// The acoustic channel; `None` on the ideal one.
+    comms: Option<Box<comms::Comms>>,
 }
 
 fn arr6(v: &Vector6) -> [f64; 6] {
@@ -274,8 +282,10 @@ impl Simulation {
         let t = self.time();
         self.apply_due_events(k, t)?;
         self.apply_scheduled_commands(k)?;
+        self.receive_and_check_links(t, k)?;
         let vc = self.current.velocity_ned();
         self.control(t)?;
+        self.transmit(k, t)?;
         self.record(k, t, &vc)?;
         self.integrate(t, &vc)?;
         self.current.step(&mut self.current_rng, self.ts);
@@ -299,6 +309,7 @@ impl Simulation {
                 .iter()
                 .map(|f| self.vehicle_state(f))
                 .collect(),
+            comms: self.comms_state(),
         }
     }
 }

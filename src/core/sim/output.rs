@@ -5,7 +5,10 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::core::comms::DropCounts;
 use crate::core::scenario::Event;
+
+use super::comms::{CommsState, CommsSummary};
 
 /// Where a run stands.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -170,6 +173,28 @@ pub struct Reconfiguration {
     /// Followers left without a slot.
     #[serde(skip_serializing_if = "Vec::is_empty", default)]
     pub unassigned: Vec<u32>,
+    /// The links whose loss (`link_timeout`) or return (`link_restored`) caused it.
+    #[serde(skip_serializing_if = "Vec::is_empty", default)]
+    pub links: Vec<LinkReport>,
+}
+
+/// A link at the reconfiguration it caused, as the two nodes measured it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkReport {
+    /// The parent's side (0 = leader).
+    pub from: u32,
+    /// The child's side.
+    pub to: u32,
+    /// Time since the older of its two directions last carried a packet, s.
+    pub age_s: f64,
+    /// Packets offered `from → to` so far.
+    pub sent: u64,
+    /// Of them, received.
+    pub delivered: u64,
+    /// Of them, lost, by reason.
+    pub dropped: DropCounts,
+    /// The lower of the two ends' measured delivery ratios.
+    pub delivery_ratio: f64,
 }
 
 /// Why a reconfiguration happened.
@@ -186,6 +211,10 @@ pub enum ReconfigurationCause {
     FormationChange,
     /// Prim was rerun on demand.
     Recompute,
+    /// A tree link carried no packet, one way or the other, for `stale_s` (acoustic channel).
+    LinkTimeout,
+    /// A follower the channel had left out can be reached again.
+    LinkRestored,
 }
 
 impl ReconfigurationCause {
@@ -197,6 +226,8 @@ impl ReconfigurationCause {
             ReconfigurationCause::CommRestore => "comm_restore",
             ReconfigurationCause::FormationChange => "formation_change",
             ReconfigurationCause::Recompute => "recompute",
+            ReconfigurationCause::LinkTimeout => "link_timeout",
+            ReconfigurationCause::LinkRestored => "link_restored",
         }
     }
 }
@@ -224,6 +255,9 @@ pub struct Snapshot {
     pub current: [f64; 3],
     /// One entry per follower, in scenario order, all at `t`.
     pub vehicles: Vec<VehicleState>,
+    /// The acoustic channel's links (absent on the ideal channel).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comms: Option<CommsState>,
 }
 
 /// Per-follower results (issue 4's `summary.json`).
@@ -373,4 +407,7 @@ pub struct Summary {
     pub followers: Vec<FollowerSummary>,
     /// Every tree or formation change, the initial tree first.
     pub reconfigurations: Vec<Reconfiguration>,
+    /// What the acoustic channel carried and cost (absent on the ideal channel).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comms: Option<CommsSummary>,
 }

@@ -81,6 +81,7 @@ impl Simulation {
                 controller,
                 slot: Some(spec.slot),
                 comm: true,
+                linked: true,
                 tau_cmd: Vector6::zeros(),
                 tau_sat: Vector6::zeros(),
                 tau_act: Vector6::zeros(),
@@ -139,11 +140,13 @@ impl Simulation {
             commands: Vec::new(),
             scheduled_commands: std::collections::VecDeque::new(),
             replaying: false,
+            comms: None,
             followers,
             tree: Tree::default(),
             scenario,
         };
         sim.set_tree(tree);
+        sim.start_comms()?;
         let vc = sim.current.velocity_ned();
         sim.sample_vc = [vc[0], vc[1], vc[2]];
         let initial = Reconfiguration {
@@ -155,6 +158,7 @@ impl Simulation {
             assignment: None,
             assignment_cost: None,
             unassigned: Vec::new(),
+            links: Vec::new(),
         };
         sim.reconfigurations.push(initial.clone());
         sim.log.push(LogEntry {

@@ -364,6 +364,7 @@ impl Simulation {
             status: self.status.clone(),
             followers,
             reconfigurations: self.reconfigurations.clone(),
+            comms: self.comms_summary(),
         }
     }
 }

@@ -55,7 +55,10 @@ impl Simulation {
         let leader = (eta_d, eta_d_dot, eta_d_ddot);
         for oi in 0..self.order.len() {
             let i = self.order[oi];
-            let (_, x1_p, x2_p, acc_p, off_p) = self.parent_reference(i, &leader);
+            let (_, x1_p, x2_p, acc_p, off_p, age) = self.parent_reference(i, t, &leader);
+            if let Some(age) = age {
+                self.note_message_age(i, age);
+            }
             let f = &mut self.followers[i];
             let slot = f.slot.unwrap_or([0.0; 3]);
             let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
@@ -112,17 +115,23 @@ impl Simulation {
         Ok(())
     }
 
-    /// What follower `i` is measured against (eq. 15-16): its parent's id, pose, rate,
+    /// What follower `i` is measured against at `t` (eq. 15-16): its parent's id, pose, rate,
     /// acceleration estimate and slot, or the virtual leader's `(eta_d, eta_d_dot,
-    /// eta_d_ddot)` at the origin of the slot frame.
+    /// eta_d_ddot)` at the origin of the slot frame. Over the acoustic channel these come from
+    /// the newest message received, whose age is the last value; on the ideal channel they
+    /// are the parent's own, and the age is `None`.
     pub(super) fn parent_reference(
         &self,
         i: usize,
+        t: f64,
         leader: &(Vector6, Vector6, Vector6),
-    ) -> (u32, Vector6, Vector6, Vector6, [f64; 3]) {
+    ) -> (u32, Vector6, Vector6, Vector6, [f64; 3], Option<f64>) {
         let parent = self.tree.parent_of(self.followers[i].id).unwrap_or(LEADER);
+        if let Some((eta, rate, accel, slot, age)) = self.received_parent(i, parent, t) {
+            return (parent, eta, rate, accel, slot, Some(age));
+        }
         if parent == LEADER {
-            return (parent, leader.0, leader.1, leader.2, [0.0; 3]);
+            return (parent, leader.0, leader.1, leader.2, [0.0; 3], None);
         }
         let p = &self.followers[self.index_of[&parent]];
         (
@@ -131,6 +140,7 @@ impl Simulation {
             p.eso.x2_hat,
             p.accel_est,
             p.slot.unwrap_or([0.0; 3]),
+            None,
         )
     }
 

@@ -1,0 +1,713 @@
+//! The acoustic channel in the run (issue 16; docs/comms.md): each node (the leader, then the
+//! followers) broadcasts its state message at the scenario's instants, a child controls
+//! against the newest message from its parent (held, or predicted over its age), and a link
+//! that carried no packet either way for `stale_s` is lost, which rebuilds the tree over the
+//! links still up. Absent on the ideal channel, where the engine reads the parent's state
+//! directly, as the paper does, and runs bit for bit as before the channel existed.
+//!
+//! Order within a sample: events, commands, deliveries up to `t`, link checks (and the
+//! rebuild they cause), control, then the sends of the nodes due at `t` (carrying the
+//! acceleration estimate control has just computed).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Follower, LinkReport, ReconfigurationCause, Simulation};
+use crate::core::comms::{
+    Channel, CommsParams, DropCounts, DropReason, LinkSummary, LinkWeight, MessageSchedule,
+    NodeSummary, Protocol,
+};
+use crate::core::error::SimError;
+use crate::core::formation::{self, LEADER, Tree};
+use crate::core::graph::prim::prim_matrix;
+use crate::core::math::Vector6;
+
+/// Weight of the newest packet in a link's delivery ratio (an exponential average over
+/// packets, gaps in the sender's sequence numbers counting as losses): about the last ten
+/// packets (docs/deviations.md).
+pub const DELIVERY_RATIO_SMOOTHING: f64 = 0.1;
+
+/// One state message: what a child needs of its parent for its formation error (eq. 15-16).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct StateMessage {
+    seq: u64,
+    sent_at: f64,
+    eta: Vector6,
+    eta_dot: Vector6,
+    accel: Vector6,
+    slot: [f64; 3],
+}
+
+impl StateMessage {
+    /// What a receiver makes of it at `t`: `(η, η̇, η̈)` held, or under `predict` carried
+    /// forward over its age at constant acceleration.
+    fn at(&self, t: f64, predict: bool) -> (Vector6, Vector6, Vector6) {
+        if !predict {
+            return (self.eta, self.eta_dot, self.accel);
+        }
+        let a = t - self.sent_at;
+        (
+            self.eta + self.eta_dot * a + self.accel * (0.5 * a * a),
+            self.eta_dot + self.accel * a,
+            self.accel,
+        )
+    }
+}
+
+/// What one node knows of another from the packets it received.
+#[derive(Debug, Clone, Copy)]
+struct View {
+    /// The newest message (by sequence number).
+    message: StateMessage,
+    /// When a packet last arrived, s (0 at the start: the deployment's briefing).
+    heard_at: f64,
+    /// Delivery ratio measured from sequence-number gaps.
+    ratio: f64,
+}
+
+/// One packet's fate, as a run that keeps them (`--out`'s `comms.csv`) lists it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PacketRecord {
+    /// Sender id (0 = leader).
+    pub from: u32,
+    /// Receiver id.
+    pub to: u32,
+    /// Start of the transmission, s.
+    pub sent_at: f64,
+    /// End of the reception, s.
+    pub at: f64,
+    /// Distance at the send, m.
+    pub distance_m: f64,
+    /// `None` when delivered, else why it was lost.
+    pub lost: Option<DropReason>,
+}
+
+/// One undirected link as the nodes see it now.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkView {
+    /// The lower id of the two.
+    pub a: u32,
+    /// The higher id.
+    pub b: u32,
+    /// Both ends heard each other within `stale_s`.
+    pub up: bool,
+    /// Time since the older of the two directions last carried a packet, s.
+    pub age_s: f64,
+    /// The lower of the two directions' delivery ratios.
+    pub delivery_ratio: f64,
+}
+
+/// The channel's state at a sample: the links among the nodes whose modems are on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CommsState {
+    /// Packets on the water or in flight.
+    pub in_flight: u64,
+    /// Every pair of nodes with both modems on, by (a, b).
+    pub links: Vec<LinkView>,
+}
+
+/// What the channel carried and cost over the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CommsSummary {
+    /// `acoustic`.
+    pub model: String,
+    /// Bytes of one state message.
+    pub packet_bytes: u32,
+    /// Time one packet occupies the sender, s (8 L / R).
+    pub transmit_s: f64,
+    /// Packets offered over every link (one broadcast counts once per addressee).
+    pub sent: u64,
+    /// Packets received.
+    pub delivered: u64,
+    /// Packets lost, by reason.
+    pub dropped: DropCounts,
+    /// `delivered / (delivered + dropped)`.
+    pub delivery_ratio: Option<f64>,
+    /// Broadcasts put on the water, every node together.
+    pub transmissions: u64,
+    /// Mean fraction of the run a node spent transmitting.
+    pub mean_occupancy: f64,
+    /// Reconfigurations caused by a lost link.
+    pub link_timeouts: u64,
+    /// Reconfigurations caused by a link coming back.
+    pub link_restores: u64,
+    /// Per follower: the age of the parent's message it controlled against.
+    pub followers: Vec<FollowerComms>,
+    /// Per directed link.
+    pub links: Vec<LinkSummary>,
+    /// Per sender.
+    pub nodes: Vec<NodeSummary>,
+}
+
+/// One follower's view of its parent over the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FollowerComms {
+    /// Follower id.
+    pub id: u32,
+    /// Mean age of the parent message used at a control instant, s.
+    pub message_age_mean_s: Option<f64>,
+    /// Largest such age, s.
+    pub message_age_max_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct AgeStats {
+    sum: f64,
+    max: f64,
+    n: u64,
+}
+
+/// The channel, what every node knows of every other, and the schedule of the sends.
+pub(super) struct Comms {
+    channel: Channel<StateMessage>,
+    protocol: Protocol,
+    packet_bytes: u32,
+    /// Node ids: the leader, then the followers in scenario order (node `i + 1` is follower `i`).
+    ids: Vec<u32>,
+    /// `views[to * n + from]`, `n = ids.len()`.
+    views: Vec<View>,
+    /// Per node, the last message it sent (the event trigger compares against it).
+    last_sent: Vec<StateMessage>,
+    /// Per node, the sample of its first periodic send and the period, in samples.
+    offsets: Vec<u64>,
+    period_samples: u64,
+    ages: Vec<AgeStats>,
+    link_timeouts: u64,
+    link_restores: u64,
+    packets: Option<Vec<PacketRecord>>,
+    /// Reused per sample, so a sample does not allocate.
+    positions: Vec<(u32, [f64; 3])>,
+    addressees: Vec<u32>,
+}
+
+/// Node index of follower index `i`.
+fn node(i: usize) -> usize {
+    i + 1
+}
+
+impl Comms {
+    /// The run's channel, or `None` for the ideal one; every node starts knowing every
+    /// other's initial state (sent at t = 0), and every link starts up.
+    pub(super) fn new(
+        params: &CommsParams,
+        seed: u64,
+        ts: f64,
+        initial: &[(u32, StateMessage)],
+    ) -> Result<Option<Comms>, SimError> {
+        let CommsParams::Acoustic(acoustic) = params else {
+            return Ok(None);
+        };
+        let protocol = acoustic.protocol("comms", ts)?;
+        let channel = Channel::new(params, seed)?;
+        let n = initial.len();
+        let ids: Vec<u32> = initial.iter().map(|(id, _)| *id).collect();
+        let mut views = Vec::with_capacity(n * n);
+        for _to in 0..n {
+            for (_, m) in initial {
+                views.push(View {
+                    message: *m,
+                    heard_at: 0.0,
+                    ratio: 1.0,
+                });
+            }
+        }
+        let (period_samples, offsets) = match &protocol.messages {
+            MessageSchedule::Periodic(p) => {
+                let period = ((p.period_s / ts).round() as u64).max(1);
+                let offsets = (0..n as u64)
+                    .map(|j| if p.tdma { j * period / n as u64 } else { 0 })
+                    .collect();
+                (period, offsets)
+            }
+            MessageSchedule::Event(_) => (1, vec![0; n]),
+        };
+        Ok(Some(Comms {
+            packet_bytes: channel.packet_bytes(),
+            channel,
+            protocol,
+            ids,
+            views,
+            last_sent: initial.iter().map(|(_, m)| *m).collect(),
+            offsets,
+            period_samples,
+            ages: vec![AgeStats::default(); n.saturating_sub(1)],
+            link_timeouts: 0,
+            link_restores: 0,
+            packets: None,
+            positions: Vec::with_capacity(n),
+            addressees: Vec::with_capacity(n),
+        }))
+    }
+
+    fn n(&self) -> usize {
+        self.ids.len()
+    }
+
+    fn view(&self, to: usize, from: usize) -> &View {
+        &self.views[to * self.n() + from]
+    }
+
+    /// Both ends of `a`–`b` heard each other within `stale_s` of `t`.
+    fn up(&self, a: usize, b: usize, t: f64) -> bool {
+        let stale = self.protocol.stale_s;
+        t - self.view(b, a).heard_at <= stale && t - self.view(a, b).heard_at <= stale
+    }
+
+    /// Time since the older direction of `a`–`b` last carried a packet, s.
+    fn age(&self, a: usize, b: usize, t: f64) -> f64 {
+        t - self.view(b, a).heard_at.min(self.view(a, b).heard_at)
+    }
+
+    /// The ETX factor `1 / (r_ab · r_ba)` of `a`–`b` (1 under the distance weight).
+    fn weight_factor(&self, a: usize, b: usize) -> f64 {
+        match self.protocol.link_weight {
+            LinkWeight::Distance => 1.0,
+            LinkWeight::Etx => {
+                let r = self.view(b, a).ratio * self.view(a, b).ratio;
+                // A link is only up while packets cross it, so r > 0; the floor keeps the
+                // weight finite for Prim's checks all the same.
+                1.0 / r.max(1e-6)
+            }
+        }
+    }
+
+    /// The newest message follower node `child` holds from node `parent`, and its age at `t`.
+    fn parent_message(&self, child: usize, parent: usize, t: f64) -> (&StateMessage, f64) {
+        let m = &self.view(child, parent).message;
+        (m, t - m.sent_at)
+    }
+
+    /// Takes every reception that ended by `t` into the receivers' views.
+    fn receive(&mut self, t: f64, modem_on: &[bool]) {
+        let n = self.n();
+        let index = |ids: &[u32], id: u32| ids.iter().position(|&x| x == id);
+        for d in self.channel.deliveries_until(t) {
+            if let Some(p) = self.packets.as_mut() {
+                p.push(PacketRecord {
+                    from: d.from,
+                    to: d.to,
+                    sent_at: d.sent_at,
+                    at: d.at,
+                    distance_m: d.distance_m.unwrap_or(0.0),
+                    lost: d.lost,
+                });
+            }
+            let (Some(from), Some(to)) = (index(&self.ids, d.from), index(&self.ids, d.to)) else {
+                continue;
+            };
+            // A modem switched off while the packet was in flight hears nothing.
+            if d.lost.is_some() || !modem_on[to] {
+                continue;
+            }
+            let v = &mut self.views[to * n + from];
+            let newer = d.message.seq.saturating_sub(v.message.seq);
+            let a = DELIVERY_RATIO_SMOOTHING;
+            // Packets of the sender's sequence that never arrived, then this one.
+            for _ in 1..newer.min(64) {
+                v.ratio *= 1.0 - a;
+            }
+            v.ratio = (1.0 - a) * v.ratio + a;
+            if newer > 0 {
+                v.message = d.message;
+            }
+            v.heard_at = v.heard_at.max(d.at);
+        }
+    }
+
+    /// Whether node `j` sends at sample `k` (time `t`) carrying `now`.
+    fn due(&self, j: usize, k: u64, t: f64, now: &StateMessage) -> bool {
+        match &self.protocol.messages {
+            MessageSchedule::Periodic(_) => {
+                k >= self.offsets[j] && (k - self.offsets[j]).is_multiple_of(self.period_samples)
+            }
+            MessageSchedule::Event(e) => {
+                let last = &self.last_sent[j];
+                let since = t - last.sent_at;
+                if since + 1e-9 < e.min_interval_s || self.channel.busy_until(self.ids[j]) > t {
+                    return false;
+                }
+                if since + 1e-9 >= e.max_interval_s {
+                    return true;
+                }
+                let (eta_hat, rate_hat, _) = last.at(t, self.protocol.predict);
+                (now.eta_dot - rate_hat).norm() > e.threshold * now.eta_dot.norm() + e.floor_rate
+                    || (now.eta - eta_hat).norm() > e.floor_pose
+            }
+        }
+    }
+
+    /// Broadcasts the message of every node due at sample `k`; `messages[j]` is node `j`'s
+    /// state now and `positions` every node with its modem on.
+    fn transmit(
+        &mut self,
+        k: u64,
+        t: f64,
+        messages: &mut [StateMessage],
+        modem_on: &[bool],
+        positions: &[[f64; 3]],
+    ) -> Result<(), SimError> {
+        self.positions.clear();
+        for j in 0..self.n() {
+            if modem_on[j] {
+                self.positions.push((self.ids[j], positions[j]));
+            }
+        }
+        for j in 0..self.n() {
+            if !modem_on[j] || !self.due(j, k, t, &messages[j]) {
+                continue;
+            }
+            let seq = self.last_sent[j].seq + 1;
+            let m = StateMessage {
+                seq,
+                sent_at: t,
+                ..messages[j]
+            };
+            messages[j] = m;
+            self.addressees.clear();
+            let from = self.ids[j];
+            self.addressees.extend(
+                self.positions
+                    .iter()
+                    .map(|(id, _)| *id)
+                    .filter(|&id| id != from),
+            );
+            self.channel.send(
+                t,
+                from,
+                &self.positions,
+                &self.addressees,
+                self.packet_bytes,
+                m,
+            )?;
+            self.last_sent[j] = m;
+        }
+        Ok(())
+    }
+
+    fn report(&self, a: usize, b: usize, t: f64) -> LinkReport {
+        let (from, to) = (self.ids[a], self.ids[b]);
+        let stats = self.channel.link_stats(from, to);
+        LinkReport {
+            from,
+            to,
+            age_s: self.age(a, b, t),
+            sent: stats.map_or(0, |s| s.sent),
+            delivered: stats.map_or(0, |s| s.delivered),
+            dropped: stats.map(|s| s.dropped).unwrap_or_default(),
+            delivery_ratio: self.view(b, a).ratio.min(self.view(a, b).ratio),
+        }
+    }
+}
+
+impl Simulation {
+    /// The message every node would send now: the leader's reference, each follower's
+    /// measured pose, rate estimate, acceleration estimate and slot.
+    fn current_messages(&self, t: f64) -> Vec<StateMessage> {
+        let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(t);
+        std::iter::once(StateMessage {
+            seq: 0,
+            sent_at: t,
+            eta: eta_d,
+            eta_dot: eta_d_dot,
+            accel: eta_d_ddot,
+            slot: [0.0; 3],
+        })
+        .chain(self.followers.iter().map(|f| follower_message(f, t)))
+        .collect()
+    }
+
+    /// The acoustic channel set up at t = 0 (`None` on the ideal channel).
+    pub(super) fn start_comms(&mut self) -> Result<(), SimError> {
+        let initial: Vec<(u32, StateMessage)> = std::iter::once(LEADER)
+            .chain(self.followers.iter().map(|f| f.id))
+            .zip(self.current_messages(0.0))
+            .collect();
+        self.comms =
+            Comms::new(&self.scenario.comms, self.scenario.seed, self.ts, &initial)?.map(Box::new);
+        Ok(())
+    }
+
+    fn modems(&self) -> Vec<bool> {
+        std::iter::once(true)
+            .chain(self.followers.iter().map(|f| f.comm))
+            .collect()
+    }
+
+    /// Deliveries up to `t`, then the tree's links checked: a lost one rebuilds the tree over
+    /// the links still up (`link_timeout`), and a follower out of the tree that can be reached
+    /// again rebuilds it with that follower (`link_restored`).
+    pub(super) fn receive_and_check_links(&mut self, t: f64, k: u64) -> Result<(), SimError> {
+        let modems = self.modems();
+        let Some(c) = self.comms.as_mut() else {
+            return Ok(());
+        };
+        c.receive(t, &modems);
+        let c = self.comms.as_deref().expect("checked above");
+        let mut lost = Vec::new();
+        for (i, f) in self.followers.iter().enumerate() {
+            if !f.active() {
+                continue;
+            }
+            let parent = self.tree.parent_of(f.id).unwrap_or(LEADER);
+            let p = if parent == LEADER {
+                0
+            } else {
+                node(self.index_of[&parent])
+            };
+            if !c.up(p, node(i), t) {
+                lost.push(c.report(p, node(i), t));
+            }
+        }
+        if !lost.is_empty() {
+            let vehicle = lost.first().map(|l| l.to);
+            self.comms.as_mut().expect("checked above").link_timeouts += 1;
+            return self.rebuild_with_links(ReconfigurationCause::LinkTimeout, vehicle, lost, t, k);
+        }
+        // A follower the channel left out, with an up link to a node in the tree again.
+        let in_tree = |j: usize| j == 0 || self.followers[j - 1].active();
+        let back = self.followers.iter().enumerate().find_map(|(i, f)| {
+            let waiting = f.comm && f.slot.is_some() && !f.linked;
+            let via = (0..c.n()).find(|&j| j != node(i) && in_tree(j) && c.up(j, node(i), t));
+            waiting.then_some(via.map(|j| (f.id, c.report(j, node(i), t))))?
+        });
+        if let Some((vehicle, link)) = back {
+            self.comms.as_mut().expect("checked above").link_restores += 1;
+            return self.rebuild_with_links(
+                ReconfigurationCause::LinkRestored,
+                Some(vehicle),
+                vec![link],
+                t,
+                k,
+            );
+        }
+        Ok(())
+    }
+
+    /// Sends the state message of every node due at sample `k`.
+    pub(super) fn transmit(&mut self, k: u64, t: f64) -> Result<(), SimError> {
+        if self.comms.is_none() {
+            return Ok(());
+        }
+        let mut messages = self.current_messages(t);
+        let modems = self.modems();
+        let (eta_d, _, _) = self.leader.evaluate(t);
+        let positions: Vec<[f64; 3]> = std::iter::once([eta_d[0], eta_d[1], eta_d[2]])
+            .chain(
+                self.followers
+                    .iter()
+                    .map(|f| [f.state.eta[0], f.state.eta[1], f.state.eta[2]]),
+            )
+            .collect();
+        let c = self.comms.as_mut().expect("checked above");
+        c.transmit(k, t, &mut messages, &modems, &positions)
+    }
+
+    /// What follower `i` holds of its parent at `t` over the channel: `(η, η̇, η̈, slot)`
+    /// and the message's age, s; `None` on the ideal channel.
+    pub(super) fn received_parent(
+        &self,
+        i: usize,
+        parent: u32,
+        t: f64,
+    ) -> Option<(Vector6, Vector6, Vector6, [f64; 3], f64)> {
+        let c = self.comms.as_deref()?;
+        let p = if parent == LEADER {
+            0
+        } else {
+            node(self.index_of[&parent])
+        };
+        let (m, age) = c.parent_message(node(i), p, t);
+        let (eta, eta_dot, accel) = m.at(t, c.protocol.predict);
+        Some((eta, eta_dot, accel, m.slot, age))
+    }
+
+    /// Counts the age of the parent message follower `i` controlled against.
+    pub(super) fn note_message_age(&mut self, i: usize, age: f64) {
+        if let Some(c) = self.comms.as_mut() {
+            let a = &mut c.ages[i];
+            a.sum += age;
+            a.max = a.max.max(age);
+            a.n += 1;
+        }
+    }
+
+    /// Prim over the links up now, among the followers in communication with a slot: those
+    /// the leader cannot reach through up links are left out. Returns the tree and, per
+    /// follower, whether it is in it.
+    pub(super) fn plan_linked_topology(
+        &self,
+        new_slots: bool,
+    ) -> Result<(Tree, Vec<bool>), SimError> {
+        let c = self.comms.as_deref().expect("only on the acoustic channel");
+        let t = self.time();
+        let (eta_d, _, _) = self.leader.evaluate(t);
+        let metric = self.scenario.reconfiguration.metric;
+        let candidate: Vec<bool> = self
+            .followers
+            .iter()
+            .map(|f| f.comm && f.slot.is_some())
+            .collect();
+        // Reachable from the leader over up links.
+        let n = c.n();
+        let mut reached = vec![false; n];
+        reached[0] = true;
+        let mut queue = vec![0];
+        while let Some(a) = queue.pop() {
+            for b in 1..n {
+                if !reached[b] && candidate[b - 1] && c.up(a, b, t) {
+                    reached[b] = true;
+                    queue.push(b);
+                }
+            }
+        }
+        let members: Vec<usize> = (1..n).filter(|&b| reached[b]).collect();
+        let point = |j: usize| -> [f64; 3] {
+            if j == 0 {
+                return formation::prim_leader_point(metric, &eta_d);
+            }
+            let f = &self.followers[j - 1];
+            let slot = f.slot.unwrap_or([0.0; 3]);
+            if new_slots {
+                formation::prim_target_point(metric, &eta_d, &slot)
+            } else {
+                formation::prim_point(metric, &f.state.eta, &slot)
+            }
+        };
+        let vertices: Vec<usize> = std::iter::once(0).chain(members.iter().copied()).collect();
+        let points: Vec<[f64; 3]> = vertices.iter().map(|&j| point(j)).collect();
+        let cost: Vec<Vec<Option<f64>>> = vertices
+            .iter()
+            .enumerate()
+            .map(|(x, &a)| {
+                vertices
+                    .iter()
+                    .enumerate()
+                    .map(|(y, &b)| {
+                        (x == y || c.up(a, b, t)).then(|| {
+                            formation::distance(&points[x], &points[y]) * c.weight_factor(a, b)
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let mst = prim_matrix(&cost, 0)?;
+        let id = |x: usize| c.ids[vertices[x]];
+        let parent = (1..vertices.len())
+            .filter_map(|x| mst.parent[x].map(|p| (id(x), id(p))))
+            .collect();
+        let linked = (1..n).map(|b| reached[b]).collect();
+        Ok((
+            Tree {
+                parent,
+                cost: mst.total,
+            },
+            linked,
+        ))
+    }
+
+    /// From now on, keep every resolved packet for [`Self::take_packets`] (the CLI's
+    /// `comms.csv`); off by default, so a long session's memory does not grow with them.
+    pub fn keep_packets(&mut self, keep: bool) {
+        if let Some(c) = self.comms.as_mut() {
+            c.packets = keep.then(Vec::new);
+        }
+    }
+
+    /// The packets resolved since the last call, in resolution order (empty unless
+    /// [`Self::keep_packets`] is on).
+    pub fn take_packets(&mut self) -> Vec<PacketRecord> {
+        self.comms
+            .as_mut()
+            .and_then(|c| c.packets.as_mut().map(std::mem::take))
+            .unwrap_or_default()
+    }
+
+    /// The channel now: every pair of nodes with modems on, up or not (`None` when ideal).
+    pub fn comms_state(&self) -> Option<CommsState> {
+        let c = self.comms.as_deref()?;
+        let t = self.sample_t;
+        let modems = self.modems();
+        let mut links = Vec::new();
+        for a in 0..c.n() {
+            for b in a + 1..c.n() {
+                if !(modems[a] && modems[b]) {
+                    continue;
+                }
+                let (ia, ib) = (c.ids[a], c.ids[b]);
+                links.push(LinkView {
+                    a: ia.min(ib),
+                    b: ia.max(ib),
+                    up: c.up(a, b, t),
+                    age_s: c.age(a, b, t),
+                    delivery_ratio: c.view(b, a).ratio.min(c.view(a, b).ratio),
+                });
+            }
+        }
+        links.sort_by_key(|l| (l.a, l.b));
+        Some(CommsState {
+            in_flight: c.channel.in_flight() as u64,
+            links,
+        })
+    }
+
+    /// What the channel carried and cost so far (`None` when ideal).
+    pub fn comms_summary(&self) -> Option<CommsSummary> {
+        let c = self.comms.as_deref()?;
+        let until = self.time();
+        let links = c.channel.link_summaries();
+        let nodes = c.channel.node_summaries(until);
+        let mut dropped = DropCounts::default();
+        let (mut sent, mut delivered) = (0, 0);
+        for l in &links {
+            sent += l.sent;
+            delivered += l.delivered;
+            dropped.merge(&l.dropped);
+        }
+        let resolved = delivered + dropped.total();
+        let occupancy: f64 = (0..c.n())
+            .map(|j| {
+                c.channel
+                    .node_stats(c.ids[j])
+                    .map_or(0.0, |s| s.occupancy(until))
+            })
+            .sum();
+        Some(CommsSummary {
+            model: "acoustic".into(),
+            packet_bytes: c.packet_bytes,
+            transmit_s: c
+                .channel
+                .acoustic()
+                .map_or(0.0, |a| 8.0 * f64::from(c.packet_bytes) / a.bit_rate_bps),
+            sent,
+            delivered,
+            dropped,
+            delivery_ratio: (resolved > 0).then(|| delivered as f64 / resolved as f64),
+            transmissions: nodes.iter().map(|n| n.transmissions).sum(),
+            mean_occupancy: occupancy / c.n() as f64,
+            link_timeouts: c.link_timeouts,
+            link_restores: c.link_restores,
+            followers: self
+                .followers
+                .iter()
+                .zip(&c.ages)
+                .map(|(f, a)| FollowerComms {
+                    id: f.id,
+                    message_age_mean_s: (a.n > 0).then(|| a.sum / a.n as f64),
+                    message_age_max_s: (a.n > 0).then_some(a.max),
+                })
+                .collect(),
+            links,
+            nodes,
+        })
+    }
+}
+
+fn follower_message(f: &Follower, t: f64) -> StateMessage {
+    StateMessage {
+        seq: 0,
+        sent_at: t,
+        eta: f.state.eta,
+        eta_dot: f.eso.x2_hat,
+        accel: f.accel_est,
+        slot: f.slot.unwrap_or([0.0; 3]),
+    }
+}
