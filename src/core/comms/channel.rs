@@ -119,12 +119,40 @@ pub struct LinkStats {
     /// Packets lost, by reason.
     pub dropped: DropCounts,
     delays_s: Vec<f64>,
+    /// Every `stride`-th delivered delay is kept (1 until [`DELAY_SAMPLE_CAP`] is reached).
+    stride: u64,
+    max_delay_s: f64,
 }
 
+/// Delays a link keeps for its percentiles: beyond it every other one is dropped and the
+/// stride between kept delays doubles, so the sample stays uniform over the run and a long
+/// session's memory stays bounded (the largest delay is tracked exactly).
+pub const DELAY_SAMPLE_CAP: usize = 4096;
+
 impl LinkStats {
-    /// Delays of the delivered packets, s, in delivery order.
+    /// Delays of the delivered packets, s, in delivery order (every one up to
+    /// [`DELAY_SAMPLE_CAP`], then a uniform subsample).
     pub fn delays_s(&self) -> &[f64] {
         &self.delays_s
+    }
+
+    fn record_delay(&mut self, delay_s: f64) {
+        self.max_delay_s = self.max_delay_s.max(delay_s);
+        let stride = self.stride.max(1);
+        if self.delivered.is_multiple_of(stride) {
+            if self.delays_s.len() == DELAY_SAMPLE_CAP {
+                let mut k = 0;
+                self.delays_s.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.stride = stride * 2;
+                if !self.delivered.is_multiple_of(self.stride) {
+                    return;
+                }
+            }
+            self.delays_s.push(delay_s);
+        }
     }
 
     /// The `p`-th percentile (nearest rank, `p` in (0, 100]) of the delivered delays, s.
@@ -386,7 +414,7 @@ impl<M: Clone> Channel<M> {
                 dropped: l.stats.dropped,
                 delay_p50_s: l.stats.delay_percentile_s(50.0),
                 delay_p95_s: l.stats.delay_percentile_s(95.0),
-                delay_max_s: l.stats.delay_percentile_s(100.0),
+                delay_max_s: (l.stats.delivered > 0).then_some(l.stats.max_delay_s),
             })
             .collect()
     }
@@ -616,8 +644,8 @@ impl<M: Clone> Channel<M> {
             if let Some(link) = self.links.get_mut(&(p.from, p.to)) {
                 match lost {
                     None => {
+                        link.stats.record_delay(p.delay_s);
                         link.stats.delivered += 1;
-                        link.stats.delays_s.push(p.delay_s);
                     }
                     Some(reason) => link.stats.dropped.add(reason),
                 }

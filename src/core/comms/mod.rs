@@ -12,8 +12,8 @@ mod params;
 pub mod physics;
 
 pub use channel::{
-    Channel, Delivery, DropCounts, DropReason, LINK_STREAM_FLAG, LinkStats, LinkSummary,
-    MAX_NODE_ID, NodeStats, NodeSummary, SendReport, link_stream,
+    Channel, DELAY_SAMPLE_CAP, Delivery, DropCounts, DropReason, LINK_STREAM_FLAG, LinkStats,
+    LinkSummary, MAX_NODE_ID, NodeStats, NodeSummary, SendReport, link_stream,
 };
 pub use params::{
     AcousticParams, BurstParams, COMMS_MODELS, CommsParams, ERROR_MODELS, ErrorModel,

@@ -9,6 +9,8 @@
 //! rebuild they cause), control, then the sends of the nodes due at `t` (carrying the
 //! acceleration estimate control has just computed).
 
+use std::collections::VecDeque;
+
 use serde::{Deserialize, Serialize};
 
 use super::{Follower, LinkReport, ReconfigurationCause, Simulation};
@@ -25,6 +27,9 @@ use crate::core::math::Vector6;
 /// packets, gaps in the sender's sequence numbers counting as losses): about the last ten
 /// packets (docs/deviations.md).
 pub const DELIVERY_RATIO_SMOOTHING: f64 = 0.1;
+
+/// Resolved packets a run keeps for its packet log (about 10 MB), the newest.
+pub const PACKET_LOG_CAP: usize = 200_000;
 
 /// One state message: what a child needs of its parent for its formation error (eq. 15-16).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -173,7 +178,10 @@ pub(super) struct Comms {
     ages: Vec<AgeStats>,
     link_timeouts: u64,
     link_restores: u64,
-    packets: Option<Vec<PacketRecord>>,
+    /// The newest resolved packets, at most [`PACKET_LOG_CAP`], and how many older ones
+    /// made room.
+    packets: VecDeque<PacketRecord>,
+    packets_dropped: u64,
     /// Reused per sample, so a sample does not allocate.
     positions: Vec<(u32, [f64; 3])>,
     addressees: Vec<u32>,
@@ -232,7 +240,8 @@ impl Comms {
             ages: vec![AgeStats::default(); n.saturating_sub(1)],
             link_timeouts: 0,
             link_restores: 0,
-            packets: None,
+            packets: VecDeque::new(),
+            packets_dropped: 0,
             positions: Vec::with_capacity(n),
             addressees: Vec::with_capacity(n),
         }))
@@ -281,16 +290,18 @@ impl Comms {
         let n = self.n();
         let index = |ids: &[u32], id: u32| ids.iter().position(|&x| x == id);
         for d in self.channel.deliveries_until(t) {
-            if let Some(p) = self.packets.as_mut() {
-                p.push(PacketRecord {
-                    from: d.from,
-                    to: d.to,
-                    sent_at: d.sent_at,
-                    at: d.at,
-                    distance_m: d.distance_m.unwrap_or(0.0),
-                    lost: d.lost,
-                });
+            if self.packets.len() == PACKET_LOG_CAP {
+                self.packets.pop_front();
+                self.packets_dropped += 1;
             }
+            self.packets.push_back(PacketRecord {
+                from: d.from,
+                to: d.to,
+                sent_at: d.sent_at,
+                at: d.at,
+                distance_m: d.distance_m.unwrap_or(0.0),
+                lost: d.lost,
+            });
             let (Some(from), Some(to)) = (index(&self.ids, d.from), index(&self.ids, d.to)) else {
                 continue;
             };
@@ -604,20 +615,19 @@ impl Simulation {
         ))
     }
 
-    /// From now on, keep every resolved packet for [`Self::take_packets`] (the CLI's
-    /// `comms.csv`); off by default, so a long session's memory does not grow with them.
-    pub fn keep_packets(&mut self, keep: bool) {
-        if let Some(c) = self.comms.as_mut() {
-            c.packets = keep.then(Vec::new);
-        }
+    /// The newest resolved packets in resolution order (at most [`PACKET_LOG_CAP`]; `None`
+    /// on the ideal channel) and how many older ones were dropped to keep within it.
+    pub fn packets(&self) -> Option<(&VecDeque<PacketRecord>, u64)> {
+        let c = self.comms.as_deref()?;
+        Some((&c.packets, c.packets_dropped))
     }
 
-    /// The packets resolved since the last call, in resolution order (empty unless
-    /// [`Self::keep_packets`] is on).
+    /// Takes the packets resolved since the last call (a caller that writes every packet,
+    /// as the CLI's `comms.csv`, calls it often enough that none is dropped).
     pub fn take_packets(&mut self) -> Vec<PacketRecord> {
         self.comms
             .as_mut()
-            .and_then(|c| c.packets.as_mut().map(std::mem::take))
+            .map(|c| c.packets.drain(..).collect())
             .unwrap_or_default()
     }
 

@@ -35,7 +35,8 @@ mod stepping;
 
 pub use crate::core::scenario::step_for_time;
 pub use comms::{
-    CommsState, CommsSummary, DELIVERY_RATIO_SMOOTHING, FollowerComms, LinkView, PacketRecord,
+    CommsState, CommsSummary, DELIVERY_RATIO_SMOOTHING, FollowerComms, LinkView, PACKET_LOG_CAP,
+    PacketRecord,
 };
 pub use external::{Estimate, ExternalCommand, Faults, Observation, ParentState, Reference};
 pub use output::*;
