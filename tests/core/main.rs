@@ -3,6 +3,7 @@
 mod control_closed_loop;
 mod control_config;
 mod control_performance;
+mod engine_comms;
 mod engine_convergence;
 mod engine_integration;
 mod engine_paper;

@@ -18,9 +18,9 @@ pub use channel::{
 pub use params::{
     AcousticParams, BurstParams, COMMS_MODELS, CommsParams, ERROR_MODELS, ErrorModel,
     EventMessages, LINK_WEIGHTS, LinkWeight, MAX_BIT_RATE_BPS, MAX_PACKET_BYTES, MAX_PROTOCOL_S,
-    MESSAGE_TRIGGERS, MODEM_PRESETS, MessageSchedule, ModemPreset, PRESET_CERTAIN_FRACTION,
-    PeriodicMessages, Protocol, RangeErrorParams, ResolvedAcoustic, ResolvedError,
-    SOUND_SPEED_RANGE_M_S, SnrErrorParams, modem_preset,
+    MESSAGE_TRIGGERS, MODEM_PRESETS, MessageSchedule, ModemPreset, PREDICTIONS,
+    PRESET_CERTAIN_FRACTION, PeriodicMessages, Prediction, Protocol, RangeErrorParams,
+    ResolvedAcoustic, ResolvedError, SOUND_SPEED_RANGE_M_S, SnrErrorParams, modem_preset,
 };
 
 #[cfg(test)]

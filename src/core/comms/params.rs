@@ -73,10 +73,9 @@ pub struct AcousticParams {
     /// A link with no packet across it, either way, for this long is lost, s (default 5).
     #[serde(default = "default_stale_s")]
     pub stale_s: f64,
-    /// A child predicts its parent forward over the message's age instead of holding it
-    /// (default false).
+    /// What a child makes of its parent's newest message over its age (default `none`: holds it).
     #[serde(default)]
-    pub predict: bool,
+    pub predict: Prediction,
     /// The edge weight Prim rebuilds the tree with (default `distance`).
     #[serde(default)]
     pub link_weight: LinkWeight,
@@ -126,10 +125,11 @@ fn default_period_s() -> f64 {
     1.0
 }
 
-/// Event-triggered state messages: a node sends when `‖η̇ − η̇̂‖ > threshold · ‖η̇‖ +
+/// Event-triggered state messages: at each of its instants (its TDMA slot of a
+/// `min_interval_s` frame, or any sample under `tdma: false`) a node sends when `‖η̇ − η̇̂‖ > threshold · ‖η̇‖ +
 /// floor_rate` or `‖η − η̂‖ > floor_pose`, where `η̂`, `η̇̂` are what its receivers make of its
-/// last message (held, or predicted under `predict`), no sooner than `min_interval_s` after
-/// its last message and no later than `max_interval_s` (a heartbeat that keeps links alive).
+/// last message (carried forward as `predict` says), and at the latest once `max_interval_s`
+/// has passed (a heartbeat that keeps links alive).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EventMessages {
@@ -139,7 +139,7 @@ pub struct EventMessages {
     /// Absolute part of the rate threshold, m/s and rad/s (default 0.05).
     #[serde(default = "default_floor_rate")]
     pub floor_rate: f64,
-    /// Pose threshold, m and rad (default 0.5).
+    /// Pose threshold, m and rad (default 0.05).
     #[serde(default = "default_floor_pose")]
     pub floor_pose: f64,
     /// Shortest time between two messages of one node, s (default 0.25).
@@ -148,6 +148,11 @@ pub struct EventMessages {
     /// Longest time between two messages of one node, s (default 2).
     #[serde(default = "default_max_interval")]
     pub max_interval_s: f64,
+    /// The trigger is checked only in the node's TDMA slot of a `min_interval_s` frame, as
+    /// `periodic` sends (default true); false checks it at every sample, and broadcasts may
+    /// then collide.
+    #[serde(default = "default_true")]
+    pub tdma: bool,
 }
 
 fn default_threshold() -> f64 {
@@ -157,13 +162,30 @@ fn default_floor_rate() -> f64 {
     0.05
 }
 fn default_floor_pose() -> f64 {
-    0.5
+    0.05
 }
 fn default_min_interval() -> f64 {
     0.25
 }
 fn default_max_interval() -> f64 {
     2.0
+}
+
+/// Every `predict` a channel takes.
+pub const PREDICTIONS: [&str; 3] = ["none", "velocity", "acceleration"];
+
+/// How a receiver carries a message forward over its age `a`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Prediction {
+    /// Holds the message as sent: `η`, `η̇`, `η̈`.
+    #[default]
+    None,
+    /// `η + η̇ a` at the message's rate `η̇` (first order).
+    Velocity,
+    /// `η + η̇ a + ½ η̈ a²` and `η̇ + η̈ a` (second order, with the sender's acceleration
+    /// estimate; docs/comms.md measures how it amplifies down a deep tree).
+    Acceleration,
 }
 
 /// Every `link_weight` Prim takes.
@@ -537,13 +559,29 @@ pub struct Protocol {
     pub messages: MessageSchedule,
     /// Link timeout, s.
     pub stale_s: f64,
-    /// Predict the parent over the message's age.
-    pub predict: bool,
+    /// How a child carries its parent's message over its age.
+    pub predict: Prediction,
     /// Prim's edge weight.
     pub link_weight: LinkWeight,
 }
 
 impl MessageSchedule {
+    /// The frame of the TDMA slots, s, if the nodes take turns.
+    pub fn tdma_frame_s(&self) -> Option<f64> {
+        match self {
+            MessageSchedule::Periodic(p) => p.tdma.then_some(p.period_s),
+            MessageSchedule::Event(e) => e.tdma.then_some(e.min_interval_s),
+        }
+    }
+
+    /// The shortest a node can go between two messages, s.
+    pub fn shortest_interval_s(&self) -> f64 {
+        match self {
+            MessageSchedule::Periodic(p) => p.period_s,
+            MessageSchedule::Event(e) => e.min_interval_s,
+        }
+    }
+
     /// The longest a node can go between two messages, s.
     pub fn longest_interval_s(&self) -> f64 {
         match self {

@@ -613,3 +613,36 @@ fn a_send_to_no_one_still_occupies_the_modem_and_interferes() {
     assert_eq!(got[0].lost, Some(DropReason::Collision));
     assert_eq!(ch.node_stats(2).unwrap().transmissions, 1);
 }
+
+#[test]
+fn a_links_delay_sample_stays_bounded_and_uniform_and_its_maximum_exact() {
+    let params: CommsParams = serde_json::from_value(serde_json::json!({
+        "model": "acoustic", "bit_rate_bps": 4800,
+        "error": {"model": "range", "certain_m": 1.0e5, "max_m": 2.0e5}
+    }))
+    .unwrap();
+    let mut ch = Channel::<()>::new(&params, 1).unwrap();
+    let n = 10_000;
+    for k in 0..n {
+        // Distances grow with k, so the delays do too and the kept ones show the stride.
+        let t = k as f64;
+        let d = 100.0 + k as f64 * 0.01;
+        let positions = [(1, [0.0; 3]), (2, [d, 0.0, 0.0])];
+        ch.send(t, 1, &positions, &[2], 54, ()).unwrap();
+        ch.deliveries_until(t + 0.9).count();
+    }
+    let s = ch.link_stats(1, 2).unwrap();
+    assert_eq!(s.delivered, n);
+    assert!(s.delays_s().len() <= DELAY_SAMPLE_CAP && s.delays_s().len() > DELAY_SAMPLE_CAP / 2);
+    // Uniform: the median of the sample sits at the median delivery.
+    let mid =
+        crate::core::comms::physics::delay_s(100.0 + 0.01 * (n as f64 / 2.0), 1500.0, 54, 4800.0);
+    let p50 = s.delay_percentile_s(50.0).unwrap();
+    assert!(
+        (p50 - mid).abs() < 0.01 * 20.0 / 1500.0,
+        "{p50} against {mid}"
+    );
+    let last =
+        crate::core::comms::physics::delay_s(100.0 + 0.01 * (n - 1) as f64, 1500.0, 54, 4800.0);
+    assert_eq!(ch.link_summaries()[0].delay_max_s, Some(last));
+}

@@ -98,9 +98,33 @@ impl Scenario {
                 });
             }
         }
+        if let Some(w) = self.comms_warning() {
+            warnings.push(w);
+        }
         Ok(Checked {
             warnings,
             formation,
+        })
+    }
+
+    /// TDMA slots too short for one packet: the broadcasts overlap, and half duplex and
+    /// collisions lose most of them (legal, to study it, but rarely meant).
+    fn comms_warning(&self) -> Option<Warning> {
+        let crate::core::comms::CommsParams::Acoustic(a) = &self.comms else {
+            return None;
+        };
+        let resolved = a.resolve("comms").ok()?;
+        let packet_s =
+            crate::core::comms::physics::transmit_s(resolved.packet_bytes, resolved.bit_rate_bps);
+        let nodes = self.followers.len() + 1;
+        let frame = a.messages.tdma_frame_s()?;
+        let slot = frame / nodes as f64;
+        (slot < packet_s).then(|| Warning {
+            field: "comms.messages".into(),
+            message: format!(
+                "a TDMA slot is {slot:.3} s ({frame} s over {nodes} nodes), shorter than one packet ({packet_s:.3} s): broadcasts overlap and most are lost; a frame of at least {:.2} s gives every node room",
+                packet_s * nodes as f64
+            ),
         })
     }
 

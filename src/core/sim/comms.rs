@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::{Follower, LinkReport, ReconfigurationCause, Simulation};
 use crate::core::comms::{
     Channel, CommsParams, DropCounts, DropReason, LinkSummary, LinkWeight, MessageSchedule,
-    NodeSummary, Protocol,
+    NodeSummary, Prediction, Protocol,
 };
 use crate::core::error::SimError;
 use crate::core::formation::{self, LEADER, Tree};
@@ -43,18 +43,18 @@ pub(super) struct StateMessage {
 }
 
 impl StateMessage {
-    /// What a receiver makes of it at `t`: `(η, η̇, η̈)` held, or under `predict` carried
-    /// forward over its age at constant acceleration.
-    fn at(&self, t: f64, predict: bool) -> (Vector6, Vector6, Vector6) {
-        if !predict {
-            return (self.eta, self.eta_dot, self.accel);
-        }
+    /// What a receiver makes of it at `t`: `(η, η̇, η̈)` carried over its age as `predict` says.
+    fn at(&self, t: f64, predict: Prediction) -> (Vector6, Vector6, Vector6) {
         let a = t - self.sent_at;
-        (
-            self.eta + self.eta_dot * a + self.accel * (0.5 * a * a),
-            self.eta_dot + self.accel * a,
-            self.accel,
-        )
+        match predict {
+            Prediction::None => (self.eta, self.eta_dot, self.accel),
+            Prediction::Velocity => (self.eta + self.eta_dot * a, self.eta_dot, self.accel),
+            Prediction::Acceleration => (
+                self.eta + self.eta_dot * a + self.accel * (0.5 * a * a),
+                self.eta_dot + self.accel * a,
+                self.accel,
+            ),
+        }
     }
 }
 
@@ -218,15 +218,23 @@ impl Comms {
                 });
             }
         }
-        let (period_samples, offsets) = match &protocol.messages {
-            MessageSchedule::Periodic(p) => {
-                let period = ((p.period_s / ts).round() as u64).max(1);
+        // The instants a node may send at: every `period` samples from its slot's offset.
+        let messages = &protocol.messages;
+        let (period_samples, offsets) = match (messages, messages.tdma_frame_s()) {
+            (MessageSchedule::Event(_), None) => (1, vec![0; n]),
+            (_, frame) => {
+                let period = ((messages.shortest_interval_s() / ts).round() as u64).max(1);
                 let offsets = (0..n as u64)
-                    .map(|j| if p.tdma { j * period / n as u64 } else { 0 })
+                    .map(|j| {
+                        if frame.is_some() {
+                            j * period / n as u64
+                        } else {
+                            0
+                        }
+                    })
                     .collect();
                 (period, offsets)
             }
-            MessageSchedule::Event(_) => (1, vec![0; n]),
         };
         Ok(Some(Comms {
             packet_bytes: channel.packet_bytes(),
@@ -326,14 +334,19 @@ impl Comms {
 
     /// Whether node `j` sends at sample `k` (time `t`) carrying `now`.
     fn due(&self, j: usize, k: u64, t: f64, now: &StateMessage) -> bool {
+        let instant =
+            k >= self.offsets[j] && (k - self.offsets[j]).is_multiple_of(self.period_samples);
         match &self.protocol.messages {
-            MessageSchedule::Periodic(_) => {
-                k >= self.offsets[j] && (k - self.offsets[j]).is_multiple_of(self.period_samples)
-            }
+            MessageSchedule::Periodic(_) => instant,
             MessageSchedule::Event(e) => {
                 let last = &self.last_sent[j];
                 let since = t - last.sent_at;
-                if since + 1e-9 < e.min_interval_s || self.channel.busy_until(self.ids[j]) > t {
+                let free = if e.tdma {
+                    instant
+                } else {
+                    since + 1e-9 >= e.min_interval_s
+                };
+                if !free || self.channel.busy_until(self.ids[j]) > t {
                     return false;
                 }
                 if since + 1e-9 >= e.max_interval_s {
@@ -404,7 +417,11 @@ impl Comms {
             sent: stats.map_or(0, |s| s.sent),
             delivered: stats.map_or(0, |s| s.delivered),
             dropped: stats.map(|s| s.dropped).unwrap_or_default(),
-            delivery_ratio: self.view(b, a).ratio.min(self.view(a, b).ratio),
+            delivery_ratio: stats.and_then(|s| {
+                let resolved = s.delivered + s.dropped.total();
+                (resolved > 0).then(|| s.delivered as f64 / resolved as f64)
+            }),
+            measured_ratio: self.view(b, a).ratio.min(self.view(a, b).ratio),
         }
     }
 }

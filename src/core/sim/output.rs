@@ -193,8 +193,12 @@ pub struct LinkReport {
     pub delivered: u64,
     /// Of them, lost, by reason.
     pub dropped: DropCounts,
-    /// The lower of the two ends' measured delivery ratios.
-    pub delivery_ratio: f64,
+    /// `delivered / (delivered + dropped)` of `from → to` over the run so far (the channel's
+    /// truth).
+    pub delivery_ratio: Option<f64>,
+    /// The lower of the two ends' delivery ratios as they measure them, from gaps in the
+    /// sequence numbers of the packets that did arrive (what ETX weights use).
+    pub measured_ratio: f64,
 }
 
 /// Why a reconfiguration happened.
