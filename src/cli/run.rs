@@ -206,7 +206,8 @@ pub fn run_command(opts: &RunOptions) -> anyhow::Result<i32> {
     })
 }
 
-/// Writes telemetry.csv, events.json, summary.json, scenario.json and the figures into `dir`.
+/// Writes telemetry.csv, events.json, summary.json, scenario.json, the figures and, over the
+/// acoustic channel, comms.csv into `dir`.
 pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow::Result<()> {
     // The CSV (rows formatted on the thread pool) and the figures are independent and each
     // CPU-bound: side by side.
@@ -233,6 +234,13 @@ pub fn write_outputs(dir: &Path, sim: &Simulation, summary: &Summary) -> anyhow:
                 serde_json::to_string_pretty(sim.scenario())?,
             )?;
             crate::cli::figures::write_run_figures(dir, sim)?;
+            let dropped = write_comms_csv(dir, sim)?;
+            if dropped > 0 {
+                eprintln!(
+                    "warning: comms.csv holds the newest {} packets; {dropped} older ones were not kept",
+                    crate::core::sim::PACKET_LOG_CAP
+                );
+            }
             Ok(())
         })();
         let csv = csv
@@ -337,9 +345,87 @@ pub fn summary_table(s: &Summary, ts: f64) -> String {
                 .collect();
             let _ = write!(out, "; assignment [{}] cost {c:.3}", slots.join(", "));
         }
+        for l in &r.links {
+            let [ab, ba] = &l.directions;
+            let _ = write!(
+                out,
+                "; link {}↔{} silent {:.2} s (delivered {}→{} {}/{}, {}→{} {}/{})",
+                l.from,
+                l.to,
+                l.age_s,
+                ab.from,
+                ab.to,
+                ab.delivered,
+                ab.sent,
+                ba.from,
+                ba.to,
+                ba.delivered,
+                ba.sent
+            );
+        }
         out.push('\n');
     }
+    if let Some(c) = &s.comms {
+        let _ = writeln!(
+            out,
+            "channel: {} packets offered, {} delivered ({}), lost: range {}, half duplex {}, collision {}, burst {}, bit errors {}, busy {}",
+            c.sent,
+            c.delivered,
+            c.delivery_ratio
+                .map_or("-".into(), |r| format!("{:.1} %", 100.0 * r)),
+            c.dropped.range,
+            c.dropped.half_duplex,
+            c.dropped.collision,
+            c.dropped.burst,
+            c.dropped.bit_errors,
+            c.dropped.busy
+        );
+        let ages: Vec<String> = c
+            .followers
+            .iter()
+            .map(|f| {
+                f.message_age_mean_s
+                    .map_or(format!("{} -", f.id), |a| format!("{} {a:.2} s", f.id))
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "channel: {} broadcasts of {} bytes ({:.3} s each), mean occupancy {:.1} %, link timeouts {}, restores {}; parent message age (mean): {}",
+            c.transmissions,
+            c.packet_bytes,
+            c.transmit_s,
+            100.0 * c.mean_occupancy,
+            c.link_timeouts,
+            c.link_restores,
+            ages.join(", ")
+        );
+    }
     out
+}
+
+/// Writes the run's resolved packets as `comms.csv`, one row each in resolution order
+/// (nothing when the channel is ideal); returns how many older packets the run had to drop.
+fn write_comms_csv(dir: &Path, sim: &Simulation) -> anyhow::Result<u64> {
+    let Some((packets, dropped)) = sim.packets() else {
+        return Ok(0);
+    };
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("comms.csv"))?);
+    writeln!(w, "sent_at,at,from,to,distance_m,delay_s,outcome")?;
+    for p in packets {
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{}",
+            p.sent_at,
+            p.at,
+            p.from,
+            p.to,
+            p.distance_m,
+            p.at - p.sent_at,
+            p.lost.map_or("delivered", |r| r.as_str())
+        )?;
+    }
+    w.flush()?;
+    Ok(dropped)
 }
 
 /// `auvswarm scenario [NAME]`: prints a preset built with `params` as JSON (or, without a

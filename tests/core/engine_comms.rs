@@ -129,7 +129,11 @@ fn a_follower_that_drifts_out_of_range_loses_its_link_after_stale_s_and_the_tree
     assert_eq!(r.parent.len(), 4);
     let link = &r.links[0];
     assert_eq!((link.from, link.to), (3, 5));
-    assert!(link.dropped.total() > 0, "{link:?}");
+    assert!(
+        link.directions.iter().any(|d| d.dropped.total() > 0),
+        "{link:?}"
+    );
+    assert_eq!((link.directions[1].from, link.directions[1].to), (5, 3));
 
     // It came at the first sample more than stale_s after the last packet either way.
     let (packets, _) = sim.packets().unwrap();
@@ -163,7 +167,7 @@ fn a_follower_that_drifts_out_of_range_loses_its_link_after_stale_s_and_the_tree
 }
 
 #[test]
-fn a_modem_switched_off_leaves_at_once_and_rejoins_when_packets_cross_again() {
+fn a_modem_switched_off_is_found_by_its_silence_and_rejoins_when_packets_cross_again() {
     let mut s = quiet_paper(30.0);
     s.events = vec![
         ScheduledEvent {
@@ -175,7 +179,7 @@ fn a_modem_switched_off_leaves_at_once_and_rejoins_when_packets_cross_again() {
             event: Event::CommRestore { vehicle: 4 },
         },
     ];
-    let (_, summary) = run(with_comms(s, evologics()));
+    let (sim, summary) = run(with_comms(s, evologics()));
     let causes: Vec<_> = summary
         .reconfigurations
         .iter()
@@ -186,19 +190,32 @@ fn a_modem_switched_off_leaves_at_once_and_rejoins_when_packets_cross_again() {
         causes,
         vec![
             (Initial, None, true),
-            (CommLoss, Some(4), false),
-            // Its links went stale while its modem was off: not reachable yet.
-            (CommRestore, Some(4), false),
+            (LinkTimeout, Some(4), false),
             (LinkRestored, Some(4), true),
         ],
         "{:?}",
         summary.reconfigurations
     );
-    let back = &summary.reconfigurations[3];
-    // Both ways must have carried a packet since the restore: within two message periods.
+    // Out of formation as its modem went off; dropped from the tree once its parent had heard
+    // nothing for stale_s (its last packet came before 10 s).
+    let f4 = summary.followers.iter().find(|f| f.id == 4).unwrap();
+    assert_eq!(f4.active_until_s, Some(10.0));
+    let timeout = &summary.reconfigurations[1];
+    assert!(timeout.t > 14.0 && timeout.t <= 15.1, "{}", timeout.t);
+    assert!(timeout.links[0].age_s > 5.0);
+    // Back once both ways carried a packet after the restore: within two message periods.
+    let back = &summary.reconfigurations[2];
     assert!(back.t > 18.0 && back.t <= 20.2, "{}", back.t);
     assert_eq!(back.links.len(), 1);
-    assert_eq!(summary.comms.unwrap().link_restores, 1);
+    let c = summary.comms.unwrap();
+    assert_eq!((c.link_timeouts, c.link_restores), (1, 1));
+    // Nothing was sent to it or by it while its modem was off.
+    let (packets, _) = sim.packets().unwrap();
+    assert!(
+        !packets
+            .iter()
+            .any(|p| (p.from == 4 || p.to == 4) && p.sent_at > 10.0 && p.sent_at < 18.0)
+    );
 }
 
 #[test]

@@ -13,7 +13,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Follower, LinkReport, ReconfigurationCause, Simulation};
+use super::{Follower, LinkDirection, LinkReport, ReconfigurationCause, Simulation};
 use crate::core::comms::{
     Channel, CommsParams, DropCounts, DropReason, LinkSummary, LinkWeight, MessageSchedule,
     NodeSummary, Prediction, Protocol,
@@ -408,20 +408,28 @@ impl Comms {
     }
 
     fn report(&self, a: usize, b: usize, t: f64) -> LinkReport {
-        let (from, to) = (self.ids[a], self.ids[b]);
-        let stats = self.channel.link_stats(from, to);
+        let direction = |from: usize, to: usize| {
+            let (f, r) = (self.ids[from], self.ids[to]);
+            let stats = self.channel.link_stats(f, r);
+            let (sent, delivered) = stats.map_or((0, 0), |s| (s.sent, s.delivered));
+            let dropped = stats.map(|s| s.dropped).unwrap_or_default();
+            let resolved = delivered + dropped.total();
+            LinkDirection {
+                from: f,
+                to: r,
+                silent_s: t - self.view(to, from).heard_at,
+                sent,
+                delivered,
+                dropped,
+                delivery_ratio: (resolved > 0).then(|| delivered as f64 / resolved as f64),
+            }
+        };
         LinkReport {
-            from,
-            to,
+            from: self.ids[a],
+            to: self.ids[b],
             age_s: self.age(a, b, t),
-            sent: stats.map_or(0, |s| s.sent),
-            delivered: stats.map_or(0, |s| s.delivered),
-            dropped: stats.map(|s| s.dropped).unwrap_or_default(),
-            delivery_ratio: stats.and_then(|s| {
-                let resolved = s.delivered + s.dropped.total();
-                (resolved > 0).then(|| s.delivered as f64 / resolved as f64)
-            }),
             measured_ratio: self.view(b, a).ratio.min(self.view(a, b).ratio),
+            directions: [direction(a, b), direction(b, a)],
         }
     }
 }
@@ -470,12 +478,11 @@ impl Simulation {
         };
         c.receive(t, &modems);
         let c = self.comms.as_deref().expect("checked above");
+        // Every tree link, a silent member's (its modem off) included: its parent stops
+        // hearing it.
         let mut lost = Vec::new();
-        for (i, f) in self.followers.iter().enumerate() {
-            if !f.active() {
-                continue;
-            }
-            let parent = self.tree.parent_of(f.id).unwrap_or(LEADER);
+        for (&child, &parent) in &self.tree.parent {
+            let i = self.index_of[&child];
             let p = if parent == LEADER {
                 0
             } else {

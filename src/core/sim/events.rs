@@ -64,7 +64,11 @@ impl Simulation {
                     self.followers[i].stats.left_formation(t);
                 }
                 self.followers[i].comm = false;
-                self.rebuild(ReconfigurationCause::CommLoss, Some(vehicle), None, t, k)?;
+                // Over the acoustic channel the modem goes quiet and the swarm learns of it
+                // from the silence (`link_timeout` after stale_s), not from the script.
+                if self.comms.is_none() {
+                    self.rebuild(ReconfigurationCause::CommLoss, Some(vehicle), None, t, k)?;
+                }
             }
             Event::CommRestore { vehicle } => {
                 let i = self.index_of[&vehicle];
@@ -73,7 +77,11 @@ impl Simulation {
                 }
                 self.followers[i].comm = true;
                 self.followers[i].eso_t0 = self.followers[i].eso_t0.min(t);
-                self.rebuild(ReconfigurationCause::CommRestore, Some(vehicle), None, t, k)?;
+                // Over the acoustic channel a vehicle the tree has dropped rejoins once its
+                // packets cross again (`link_restored`); one still in it rejoins now.
+                if self.comms.is_none() || self.tree.parent_of(vehicle).is_some() {
+                    self.rebuild(ReconfigurationCause::CommRestore, Some(vehicle), None, t, k)?;
+                }
             }
             Event::ActuatorFault {
                 vehicle,

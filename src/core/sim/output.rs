@@ -185,20 +185,32 @@ pub struct LinkReport {
     pub from: u32,
     /// The child's side.
     pub to: u32,
-    /// Time since the older of its two directions last carried a packet, s.
+    /// Time since the quieter direction last carried a packet, s.
     pub age_s: f64,
-    /// Packets offered `from → to` so far.
+    /// The lower of the two ends' delivery ratios as they measure them, from gaps in the
+    /// sequence numbers of the packets that did arrive (what ETX weights use).
+    pub measured_ratio: f64,
+    /// `from → to`, then `to → from`: what each direction carried over the run so far.
+    pub directions: [LinkDirection; 2],
+}
+
+/// One direction of a link: the channel's record of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkDirection {
+    /// Sender.
+    pub from: u32,
+    /// Receiver.
+    pub to: u32,
+    /// Time since a packet last arrived this way, s.
+    pub silent_s: f64,
+    /// Packets offered.
     pub sent: u64,
     /// Of them, received.
     pub delivered: u64,
     /// Of them, lost, by reason.
     pub dropped: DropCounts,
-    /// `delivered / (delivered + dropped)` of `from → to` over the run so far (the channel's
-    /// truth).
+    /// `delivered / (delivered + dropped)`, if any was resolved.
     pub delivery_ratio: Option<f64>,
-    /// The lower of the two ends' delivery ratios as they measure them, from gaps in the
-    /// sequence numbers of the packets that did arrive (what ETX weights use).
-    pub measured_ratio: f64,
 }
 
 /// Why a reconfiguration happened.
