@@ -3,7 +3,7 @@
 // people at the console can read it without scraping the DOM.
 
 import { ApiError, request, streamUrl } from './api.js';
-import { createView, vehicleColor } from './view3d.js';
+import { LINK_COLORS, LINK_FAIR_RATIO, LINK_GOOD_RATIO, createView, linkQuality, vehicleColor } from './view3d.js';
 import { Plots } from './plots.js';
 import { initSweeps } from './sweeps.js';
 
@@ -12,6 +12,9 @@ const RATE_HZ = 20;
 const TELEMETRY_POLL_MS = 1000;
 const TELEMETRY_ROWS_PER_POLL = 300;
 const MAX_RECONNECTS = 10;
+// The stream's state frames carry no channel state; an acoustic session's links come from
+// the state route at this period.
+const COMMS_POLL_MS = 500;
 
 const S = {
   session: null, // the session as the API last described it
@@ -25,6 +28,8 @@ const S = {
   events: [], // the session's log, in order
   lastError: null, // { code, message } of the last error shown
   view: 'none',
+  acoustic: false, // the session runs over the acoustic channel
+  comms: null, // its latest channel state: { in_flight, links: [{ a, b, up, age_s, delivery_ratio }] }
 };
 window.__auvswarm = S;
 
@@ -35,6 +40,7 @@ let ts = 0.01;
 let telemetryBusy = false;
 let fleetTimer = null;
 let latestFrame = null;
+let commsBusy = false;
 
 const view = createView($('view3d'));
 S.view = view.kind;
@@ -94,6 +100,7 @@ function setSession(session) {
   const dur = session.total_steps * ts;
   st.textContent = `${session.scenario} · ${session.state} · t = ${S.t.toFixed(2)} s / ${dur.toFixed(0)} s · ${mode}${achieved}`;
   if (session.controller) st.textContent += ` · ${controllerText(session.controller)}`;
+  if (S.comms) st.textContent += ` · ${commsText(S.comms)}`;
   if (session.failure_reason) st.textContent += ` · failed: ${session.failure_reason}`;
 }
 
@@ -102,6 +109,11 @@ function controllerText(c) {
   if (c.source === 'replay') return 'external controller, replayed';
   const now = c.connected ? (c.waiting ? 'connected, waiting' : 'connected') : (c.waiting ? 'waiting for a client' : 'no client');
   return `external controller (${now}; ${c.commands} commands, ${c.timeouts} timeouts)`;
+}
+
+function commsText(c) {
+  const up = c.links.filter((l) => l.up).length;
+  return `links ${up} / ${c.links.length} up · ${c.in_flight} in flight`;
 }
 
 function setConnected(on, text) {
@@ -190,16 +202,20 @@ async function attach(session) {
     socket.close(1000);
     socket = null;
   }
-  Object.assign(S, { session, t: session.t, step: session.step, frames: 0, tree: {}, treeChanges: 0, events: [] });
+  Object.assign(S, { session, t: session.t, step: session.step, frames: 0, tree: {}, treeChanges: 0, events: [], comms: null });
   const { replay } = await request('GET', `/v1/sessions/${session.id}/export`);
   tauMax = replay.scenario.tau_max || [];
   ts = replay.scenario.ts_s || 0.01;
+  // An ideal scenario leaves `comms` out.
+  S.acoustic = !!replay.scenario.comms && replay.scenario.comms.model !== 'ideal';
+  $('link-legend').hidden = !S.acoustic;
   view.reset();
   renderLog();
   renderTree();
   setSession(session);
   reconnects = 0;
   connect(session.id);
+  if (S.acoustic) pollComms();
 }
 
 function connect(id) {
@@ -243,7 +259,10 @@ function onFrame(f) {
       break;
     case 'status':
       setSession(f.session);
-      if (['finished', 'failed'].includes(f.session.state)) pollTelemetry();
+      if (['finished', 'failed'].includes(f.session.state)) {
+        pollTelemetry();
+        pollComms();
+      }
       break;
     case 'lagged':
       addNote(`lagged: ${f.skipped} ${f.source} skipped`);
@@ -490,6 +509,56 @@ async function pollTelemetry() {
   }
 }
 
+// ---------------------------------------------------------------- channel state
+
+async function pollComms() {
+  const s = S.session;
+  if (!s || !S.acoustic || commsBusy) return;
+  commsBusy = true;
+  try {
+    const { state } = await request('GET', `/v1/sessions/${s.id}/state`);
+    if (!S.session || S.session.id !== s.id || !state.comms) return;
+    S.comms = state.comms;
+    view.setLinks(state.comms.links);
+    renderLinks(state.comms);
+  } catch (e) {
+    if (!(e instanceof ApiError && e.code === 'session_not_found')) showError(e);
+  } finally {
+    commsBusy = false;
+  }
+}
+
+function renderLinks(c) {
+  const counts = { good: 0, fair: 0, poor: 0, down: 0 };
+  for (const l of c.links) counts[linkQuality(l)] += 1;
+  const legend = $('link-legend');
+  legend.dataset.counts = JSON.stringify(counts);
+  for (const [q, n] of Object.entries(counts)) legend.querySelector(`[data-quality=${q}] .n`).textContent = String(n);
+}
+
+function initLegend() {
+  const legend = $('link-legend');
+  const pct = (r) => `${Math.round(r * 100)}%`;
+  const bands = {
+    good: `≥ ${pct(LINK_GOOD_RATIO)}`,
+    fair: `≥ ${pct(LINK_FAIR_RATIO)}`,
+    poor: `< ${pct(LINK_FAIR_RATIO)}`,
+    down: 'down',
+  };
+  legend.replaceChildren('links (delivery ratio): ', ...Object.entries(bands).map(([q, text]) => {
+    const item = document.createElement('span');
+    item.dataset.quality = q;
+    item.className = `link ${q}`;
+    const mark = document.createElement('span');
+    mark.className = 'mark';
+    mark.style.borderColor = LINK_COLORS[q];
+    const n = document.createElement('span');
+    n.className = 'n';
+    item.append(mark, ` ${text} (`, n, ') ');
+    return item;
+  }));
+}
+
 // ---------------------------------------------------------------- wiring
 
 $('create').onclick = create;
@@ -505,7 +574,11 @@ $('plot-vehicle').onchange = (e) => plots.setVehicle(Number(e.target.value));
 setInterval(() => {
   if (S.session && S.session.state !== 'finished') pollTelemetry();
 }, TELEMETRY_POLL_MS);
+setInterval(() => {
+  if (S.acoustic && S.session && !['finished', 'failed'].includes(S.session.state)) pollComms();
+}, COMMS_POLL_MS);
 
+initLegend();
 renderTree();
 initSweeps(showError);
 Promise.all([loadPresets(), loadSessions()])

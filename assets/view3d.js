@@ -1,5 +1,5 @@
-// The 3-D view: vehicles, the leader reference, trails, the communication tree and lost
-// vehicles, drawn with three.js. The simulation's earth frame is NED (z down); three.js is
+// The 3-D view: vehicles, the leader reference, trails, the communication tree (coloured
+// by link quality over the acoustic channel) and lost vehicles, drawn with three.js. The simulation's earth frame is NED (z down); three.js is
 // y-up, so a point (x, y, z) is shown at (x, -z, y), which keeps the frame right-handed.
 
 import * as THREE from 'three';
@@ -10,6 +10,21 @@ const TRAIL_POINTS = 3000; // 150 s of state frames at the default 20 Hz
 const LEADER_COLOR = 0xffc857;
 const TREE_COLOR = 0x4dd0e1;
 const LOST_COLOR = 0xff4d4d;
+
+// Link quality over the acoustic channel: the bands of the Foxglove scene's
+// `signals::link_colour` (docs/foxglove.md), shared with the legend.
+export const LINK_GOOD_RATIO = 0.9;
+export const LINK_FAIR_RATIO = 0.5;
+export const LINK_COLORS = { good: '#7ee081', fair: '#ffb347', poor: '#ff4d4d', down: '#8aa0b6' };
+
+/** `good`, `fair`, `poor` or `down`: a link's band by its delivery ratio. */
+export function linkQuality(link) {
+  if (!link || !link.up) return 'down';
+  if (link.delivery_ratio >= LINK_GOOD_RATIO) return 'good';
+  return link.delivery_ratio >= LINK_FAIR_RATIO ? 'fair' : 'poor';
+}
+
+const linkKey = (a, b) => `${Math.min(a, b)}-${Math.max(a, b)}`;
 
 /** A follower's colour, shared with the plots and the vehicle table. */
 export function vehicleColor(id) {
@@ -74,7 +89,7 @@ export function createView(container) {
     note.className = 'view-error';
     note.textContent = `3-D view unavailable (no WebGL: ${e.message}); the tree, table and plots still update.`;
     container.appendChild(note);
-    return { kind: 'none', update() {}, reset() {}, fit() {} };
+    return { kind: 'none', update() {}, reset() {}, fit() {}, setLinks() {} };
   }
   renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
   container.appendChild(renderer.domElement);
@@ -107,9 +122,13 @@ export function createView(container) {
   // asked, too faint for the links that matter most here.
   const edgeGeometry = new THREE.CylinderGeometry(0.06, 0.06, 1, 8);
   const edgeMaterial = new THREE.MeshBasicMaterial({ color: TREE_COLOR });
+  const qualityMaterials = Object.fromEntries(Object.entries(LINK_COLORS)
+    .map(([q, c]) => [q, new THREE.MeshBasicMaterial({ color: new THREE.Color(c) })]));
   const edges = [];
   const up = new THREE.Vector3(0, 1, 0);
   const dir = new THREE.Vector3();
+  // Each segment is [from, to] or, over the acoustic channel, [from, to, quality]; a tree
+  // edge whose link is down is drawn dashed instead (downLines).
   function setEdges(segments) {
     while (edges.length < segments.length) {
       const m = new THREE.Mesh(edgeGeometry, edgeMaterial);
@@ -118,15 +137,48 @@ export function createView(container) {
     }
     edges.forEach((m, i) => {
       const seg = segments[i];
-      m.visible = !!seg;
-      if (!seg) return;
-      const [from, to] = seg;
+      m.visible = !!seg && seg[2] !== 'down';
+      if (!m.visible) return;
+      const [from, to, quality] = seg;
+      m.material = quality ? qualityMaterials[quality] : edgeMaterial;
       dir.copy(to).sub(from);
       const len = dir.length();
       m.position.copy(from).addScaledVector(dir, 0.5);
       m.scale.set(1, Math.max(len, 1e-3), 1);
       if (len > 1e-9) m.quaternion.setFromUnitVectors(up, dir.divideScalar(len));
     });
+  }
+
+  // Over the acoustic channel: the up links outside the tree, faint, coloured by quality;
+  // the tree's edges that are down, grey and dashed.
+  let links = null; // "a-b" -> link, or null on the ideal channel
+  const sideLines = new THREE.LineSegments(
+    new THREE.BufferGeometry(),
+    new THREE.LineBasicMaterial({ vertexColors: true, transparent: true, opacity: 0.3 }),
+  );
+  const downLines = new THREE.LineSegments(
+    new THREE.BufferGeometry(),
+    new THREE.LineDashedMaterial({ color: new THREE.Color(LINK_COLORS.down), dashSize: 0.5, gapSize: 0.35 }),
+  );
+  for (const l of [sideLines, downLines]) {
+    l.frustumCulled = false;
+    l.visible = false;
+    scene.add(l);
+  }
+  function setLinkLines(side, down) {
+    const pts = side.flatMap(([from, to]) => [from, to]);
+    sideLines.geometry.setFromPoints(pts);
+    const colors = [];
+    const c = new THREE.Color();
+    for (const [, , q] of side) {
+      c.set(LINK_COLORS[q]);
+      colors.push(c.r, c.g, c.b, c.r, c.g, c.b);
+    }
+    sideLines.geometry.setAttribute('color', new THREE.Float32BufferAttribute(colors, 3));
+    sideLines.visible = side.length > 0;
+    downLines.geometry.setFromPoints(down.flatMap(([from, to]) => [from, to]));
+    downLines.computeLineDistances();
+    downLines.visible = down.length > 0;
   }
 
   const body = new THREE.ConeGeometry(0.35, 1.5, 16);
@@ -205,13 +257,30 @@ export function createView(container) {
       v.ring.quaternion.copy(camera.quaternion);
     }
     const segments = [];
+    const inTree = new Set();
     for (const s of frame.vehicles) {
       if (s.parent === null || s.parent === undefined) continue;
       const from = positions.get(s.parent);
       if (!from) continue; // parent not subscribed
-      segments.push([from, positions.get(s.vehicle)]);
+      const seg = [from, positions.get(s.vehicle)];
+      if (links) {
+        const key = linkKey(s.parent, s.vehicle);
+        inTree.add(key);
+        seg.push(linkQuality(links.get(key)));
+      }
+      segments.push(seg);
     }
     setEdges(segments);
+    if (links) {
+      const side = [];
+      for (const [key, l] of links) {
+        if (!l.up || inTree.has(key)) continue;
+        const from = positions.get(l.a);
+        const to = positions.get(l.b);
+        if (from && to) side.push([from, to, linkQuality(l)]);
+      }
+      setLinkLines(side, segments.filter((s) => s[2] === 'down'));
+    }
     frames += 1;
     scheduleRender();
   }
@@ -254,7 +323,15 @@ export function createView(container) {
     }
     vehicles.clear();
     setEdges([]);
+    setLinks(null);
     render();
+  }
+
+  // The acoustic channel's links (the snapshot's `comms.links`), or null for none: the
+  // next frame colours the tree by them.
+  function setLinks(list) {
+    links = list ? new Map(list.map((l) => [linkKey(l.a, l.b), l])) : null;
+    if (!links) setLinkLines([], []);
   }
 
   return {
@@ -262,6 +339,7 @@ export function createView(container) {
     update,
     reset,
     fit,
+    setLinks,
     get frames() {
       return frames;
     },

@@ -1,26 +1,30 @@
 //! MCAP recordings of a run: the channels of [`crate::signals`], one message per follower
 //! and recorded sample on the signal channels, the event log on its own channel, and the
 //! geometry (`/tf`, `/scene`) at most every [`GEOMETRY_PERIOD_NS`] of simulated time and
-//! whenever the tree or a follower's status changes.
+//! whenever the tree or a follower's status changes. A run over the acoustic channel adds
+//! `/auvswarm/comms`, one message per resolved packet at the end of its reception; an
+//! ideal run's recording declares no such channel, so it is what it was before the channel.
 //!
 //! Log and publish times are simulated time in nanoseconds (t = 0 is the start of the
 //! run), so a recording carries no wall-clock time and the same scenario, seed and events
 //! give the same bytes. Messages are written in time order; at equal times the events
-//! come first, since the engine applies them before it records the sample. Chunks are
+//! come first, since the engine applies them before it resolves the packets due and
+//! records the sample; a packet comes before the sample that resolved it. Chunks are
 //! not compressed (no C compression library is linked).
 //!
 //! A `Metadata` record named `auvswarm` carries the scenario as run (JSON, seed inside),
 //! the seed, the injected events (JSON), the crate version and the time and frame
-//! conventions.
+//! conventions; for an acoustic run also `packets_not_recorded`, the resolved packets older
+//! than those the run kept ([`crate::core::sim::PACKET_LOG_CAP`]), which the recording lacks.
 
 use std::collections::BTreeMap;
 use std::io::{Cursor, Seek, Write};
 
 use crate::core::scenario::{Scenario, ScheduledEvent};
-use crate::core::sim::{LogEntry, VehicleState};
+use crate::core::sim::{LogEntry, PacketRecord, VehicleState};
 use crate::signals::{
-    self, Control, MESSAGE_ENCODING, Observer, SCHEMA_ENCODING, StateMessage, Topic, Trigger,
-    VehicleView, time_ns,
+    self, Control, MESSAGE_ENCODING, Observer, Packet, SCHEMA_ENCODING, StateMessage, Topic,
+    Trigger, VehicleView, time_ns,
 };
 
 /// Shortest simulated time between two geometry messages, ns (20 Hz).
@@ -55,6 +59,40 @@ pub struct RecordingInput<'a> {
     pub injected: &'a [ScheduledEvent],
     /// The event log, in order.
     pub log: &'a [LogEntry],
+    /// The acoustic channel's resolved packets in resolution order, and how many older ones
+    /// the run did not keep; `None` on the ideal channel (no `/auvswarm/comms` channel).
+    pub packets: Option<(&'a [PacketRecord], u64)>,
+}
+
+/// One message due before a sample: an event-log entry or a packet.
+enum Due<'a> {
+    Event(&'a LogEntry),
+    Packet(&'a PacketRecord),
+}
+
+/// The event log and the packets merged in log-time order, events first at equal times.
+struct Timeline<'a> {
+    log: std::iter::Peekable<std::slice::Iter<'a, LogEntry>>,
+    packets: std::iter::Peekable<std::slice::Iter<'a, PacketRecord>>,
+}
+
+impl<'a> Timeline<'a> {
+    /// The next message logged at or before `ns` (all that remain when `None`).
+    fn next_until(&mut self, ns: Option<u64>) -> Option<Due<'a>> {
+        let within = |t: u64| ns.is_none_or(|ns| t <= ns);
+        let event = self.log.peek().map(|e| time_ns(e.t)).filter(|&t| within(t));
+        let packet = self
+            .packets
+            .peek()
+            .map(|p| time_ns(p.at))
+            .filter(|&t| within(t));
+        match (event, packet) {
+            (Some(e), Some(p)) if p < e => self.packets.next().map(Due::Packet),
+            (Some(_), _) => self.log.next().map(Due::Event),
+            (None, Some(_)) => self.packets.next().map(Due::Packet),
+            (None, None) => None,
+        }
+    }
 }
 
 /// What decides whether the geometry changed: each follower's parent and status.
@@ -66,9 +104,13 @@ struct Channels {
 }
 
 impl Channels {
-    fn add<W: Write + Seek>(w: &mut mcap::Writer<W>) -> Result<Self, RecordingError> {
+    fn add<W: Write + Seek>(
+        w: &mut mcap::Writer<W>,
+        acoustic: bool,
+    ) -> Result<Self, RecordingError> {
         let mut ids = BTreeMap::new();
-        for topic in Topic::ALL {
+        let extra = if acoustic { &Topic::ACOUSTIC[..] } else { &[] };
+        for topic in Topic::ALL.into_iter().chain(extra.iter().copied()) {
             let spec = topic.spec();
             let schema = w.add_schema(spec.schema_name, SCHEMA_ENCODING, spec.schema.as_bytes())?;
             let id = w.add_channel(schema, spec.name, MESSAGE_ENCODING, &BTreeMap::new())?;
@@ -99,6 +141,22 @@ impl Channels {
         )?;
         *seq += 1;
         Ok(())
+    }
+
+    fn write_due<W: Write + Seek>(
+        &mut self,
+        w: &mut mcap::Writer<W>,
+        due: Due<'_>,
+    ) -> Result<(), RecordingError> {
+        match due {
+            Due::Event(e) => self.write(w, Topic::Events, time_ns(e.t), &signals::event_json(e)),
+            Due::Packet(p) => self.write(
+                w,
+                Topic::Comms,
+                time_ns(p.at),
+                &signals::to_json(&Packet::new(p)),
+            ),
+        }
     }
 }
 
@@ -140,17 +198,24 @@ pub fn write<W: Write + Seek, R: std::borrow::Borrow<VehicleState>>(
         .profile("")
         .library(format!("auvswarm/{}", env!("CARGO_PKG_VERSION")));
     let mut w = options.create(sink)?;
-    let mut channels = Channels::add(&mut w)?;
+    let mut channels = Channels::add(&mut w, input.packets.is_some())?;
+    let mut entries = metadata(input.scenario, input.injected);
+    if let Some((_, not_kept)) = input.packets {
+        entries.insert("packets_not_recorded".into(), not_kept.to_string());
+    }
     // First, so a reader that streams the file meets the scenario before the data.
     w.write_metadata(&mcap::records::Metadata {
         name: METADATA_NAME.into(),
-        metadata: metadata(input.scenario, input.injected),
+        metadata: entries,
     })?;
     let scenario = input.scenario;
     let ts = scenario.ts_s;
     let tau_max = scenario.tau_max;
 
-    let mut log = input.log.iter().peekable();
+    let mut timeline = Timeline {
+        log: input.log.iter().peekable(),
+        packets: input.packets.map_or(&[][..], |(p, _)| p).iter().peekable(),
+    };
     let mut last_geometry: Option<(u64, TreeStatus)> = None;
     let mut views = Vec::new();
     let mut sample: Vec<R> = Vec::new();
@@ -165,8 +230,8 @@ pub fn write<W: Write + Seek, R: std::borrow::Borrow<VehicleState>>(
         }
         let ns = time_ns(t);
         let step = (t / ts).round() as u64;
-        while let Some(e) = log.next_if(|e| time_ns(e.t) <= ns) {
-            channels.write(&mut w, Topic::Events, time_ns(e.t), &signals::event_json(e))?;
+        while let Some(due) = timeline.next_until(Some(ns)) {
+            channels.write_due(&mut w, due)?;
         }
         for r in sample.iter().map(R::borrow) {
             channels.write(
@@ -211,13 +276,13 @@ pub fn write<W: Write + Seek, R: std::borrow::Borrow<VehicleState>>(
                 &mut w,
                 Topic::Scene,
                 ns,
-                &signals::scene_update(ns, &leader, &views),
+                &signals::scene_update(ns, &leader, &views, None),
             )?;
             last_geometry = Some((ns, status));
         }
     }
-    for e in log {
-        channels.write(&mut w, Topic::Events, time_ns(e.t), &signals::event_json(e))?;
+    while let Some(due) = timeline.next_until(None) {
+        channels.write_due(&mut w, due)?;
     }
     w.finish()?;
     Ok(w.into_inner())
@@ -239,12 +304,17 @@ pub fn write_file(
     use anyhow::Context as _;
     let file =
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    // The engine keeps its packets in a ring; the recording reads them as one slice.
+    let packets = sim
+        .packets()
+        .map(|(kept, not_kept)| (kept.iter().cloned().collect::<Vec<_>>(), not_kept));
     let sink = write(
         std::io::BufWriter::new(file),
         RecordingInput {
             scenario: sim.scenario(),
             injected: &[],
             log: sim.event_log(),
+            packets: packets.as_ref().map(|(p, n)| (&p[..], *n)),
         },
         sim.telemetry(),
     )?;

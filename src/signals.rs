@@ -12,6 +12,7 @@
 //! | `/auvswarm/observer` | `auvswarm.Observer` | follower and sample |
 //! | `/auvswarm/triggers` | `auvswarm.Trigger` | follower and sample at which a trigger fired |
 //! | `/auvswarm/events` | `auvswarm.Event` | event-log entry (events and reconfigurations) |
+//! | `/auvswarm/comms` | `auvswarm.Packet` | resolved packet of the acoustic channel (acoustic runs only) |
 //! | `/tf` | `foxglove.FrameTransforms` | geometry update |
 //! | `/scene` | `foxglove.SceneUpdate` | geometry update |
 //!
@@ -32,7 +33,8 @@
 use serde::Serialize;
 use serde_json::{Value, json};
 
-use crate::core::sim::{LogEntry, VehicleState};
+use crate::core::comms::DropReason;
+use crate::core::sim::{LinkView, LogEntry, PacketRecord, VehicleState};
 
 /// Message encoding of every channel.
 pub const MESSAGE_ENCODING: &str = "json";
@@ -68,6 +70,8 @@ pub enum Topic {
     Tf,
     /// `foxglove.SceneUpdate`: vehicles, leader and the communication tree.
     Scene,
+    /// Resolved packets of the acoustic channel (absent on the ideal channel).
+    Comms,
 }
 
 /// What a channel is: topic, schema name and the schema itself.
@@ -84,7 +88,8 @@ pub struct ChannelSpec {
 }
 
 impl Topic {
-    /// Every group, in channel order (recordings number their channels in this order).
+    /// The groups of every run, in channel order (recordings number their channels in this
+    /// order, and the live stream advertises these).
     pub const ALL: [Topic; 7] = [
         Topic::State,
         Topic::Control,
@@ -94,6 +99,15 @@ impl Topic {
         Topic::Tf,
         Topic::Scene,
     ];
+
+    /// The groups only an acoustic run has, numbered after [`Topic::ALL`]: declared only
+    /// where they carry messages, so an ideal run's recording is what it was before them.
+    pub const ACOUSTIC: [Topic; 1] = [Topic::Comms];
+
+    /// Every group: [`Topic::ALL`], then [`Topic::ACOUSTIC`].
+    pub fn every() -> impl Iterator<Item = Topic> {
+        Topic::ALL.into_iter().chain(Topic::ACOUSTIC)
+    }
 
     /// The channel of this group.
     pub fn spec(self) -> ChannelSpec {
@@ -133,6 +147,11 @@ impl Topic {
                 "foxglove.SceneUpdate",
                 include_str!("signals/schemas/foxglove.SceneUpdate.json"),
             ),
+            Topic::Comms => (
+                "/auvswarm/comms",
+                "auvswarm.Packet",
+                include_str!("signals/schemas/comms.json"),
+            ),
         };
         ChannelSpec {
             topic: self,
@@ -144,7 +163,7 @@ impl Topic {
 
     /// The group of a topic name.
     pub fn from_name(name: &str) -> Option<Topic> {
-        Topic::ALL.into_iter().find(|t| t.spec().name == name)
+        Topic::every().find(|t| t.spec().name == name)
     }
 }
 
@@ -295,6 +314,44 @@ impl Trigger {
     }
 }
 
+/// `/auvswarm/comms`: one resolved packet of the acoustic channel, logged at `at`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Packet {
+    /// Sender id (0 = leader).
+    pub from: u32,
+    /// Addressee id (0 = leader).
+    pub to: u32,
+    /// Start of the transmission, s.
+    pub sent_at: f64,
+    /// End of the reception (or when it would have ended, for a lost packet), s.
+    pub at: f64,
+    /// `at − sent_at`: propagation and transmission time, s.
+    pub delay_s: f64,
+    /// Distance between the two at the send, m.
+    pub distance_m: f64,
+    /// The addressee received it.
+    pub delivered: bool,
+    /// Why it was lost; left out when delivered.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lost: Option<DropReason>,
+}
+
+impl Packet {
+    /// From the engine's record of a resolved packet.
+    pub fn new(p: &PacketRecord) -> Self {
+        Packet {
+            from: p.from,
+            to: p.to,
+            sent_at: p.sent_at,
+            at: p.at,
+            delay_s: p.at - p.sent_at,
+            distance_m: p.distance_m,
+            delivered: p.lost.is_none(),
+            lost: p.lost,
+        }
+    }
+}
+
 /// `/auvswarm/events`: an event-log entry as JSON (the log's own format).
 pub fn event_json(e: &LogEntry) -> Vec<u8> {
     serde_json::to_vec(e).expect("log entries serialise")
@@ -417,8 +474,34 @@ pub const LOST_COLOUR: [f64; 4] = [0.84, 0.15, 0.16, 1.0];
 pub const IDLE_COLOUR: [f64; 4] = [0.5, 0.5, 0.5, 1.0];
 /// Colour of the leader.
 pub const LEADER_COLOUR: [f64; 4] = [1.0, 0.73, 0.0, 1.0];
-/// Colour of the communication tree's edges.
+/// Colour of the communication tree's edges (on the ideal channel, where links have no quality).
 pub const TREE_COLOUR: [f64; 4] = [0.17, 0.63, 0.17, 1.0];
+
+/// Lowest delivery ratio of a good link (the dashboard's legend uses the same bands).
+pub const LINK_GOOD_RATIO: f64 = 0.9;
+/// Lowest delivery ratio of a fair link; below it a link is poor.
+pub const LINK_FAIR_RATIO: f64 = 0.5;
+/// Colour of a good link (delivery ratio ≥ [`LINK_GOOD_RATIO`]).
+pub const LINK_GOOD_COLOUR: [f64; 4] = [0.17, 0.63, 0.17, 1.0];
+/// Colour of a fair link (≥ [`LINK_FAIR_RATIO`]).
+pub const LINK_FAIR_COLOUR: [f64; 4] = [1.0, 0.6, 0.0, 1.0];
+/// Colour of a poor link (below [`LINK_FAIR_RATIO`]).
+pub const LINK_POOR_COLOUR: [f64; 4] = [0.84, 0.15, 0.16, 1.0];
+/// Colour of a link that is down (not heard within `stale_s`) or unknown.
+pub const LINK_DOWN_COLOUR: [f64; 4] = [0.5, 0.5, 0.5, 0.6];
+
+/// The colour of a link by its quality: down, else by delivery ratio.
+pub fn link_colour(link: &LinkView) -> [f64; 4] {
+    if !link.up {
+        LINK_DOWN_COLOUR
+    } else if link.delivery_ratio >= LINK_GOOD_RATIO {
+        LINK_GOOD_COLOUR
+    } else if link.delivery_ratio >= LINK_FAIR_RATIO {
+        LINK_FAIR_COLOUR
+    } else {
+        LINK_POOR_COLOUR
+    }
+}
 
 fn colour(c: &[f64; 4]) -> Value {
     json!({"r": c[0], "g": c[1], "b": c[2], "a": c[3]})
@@ -452,8 +535,15 @@ fn label(position: &[f64], text: &str) -> Value {
 
 /// `/scene` at log time `ns`, in the `ned` frame: the leader as a sphere, each follower as
 /// a box along its body axes coloured by status (in formation, lost, without a slot), and
-/// the communication tree as line segments from each parent to its child.
-pub fn scene_update(ns: u64, leader: &[f64; 6], vehicles: &[VehicleView]) -> Vec<u8> {
+/// the communication tree as line segments from each parent to its child. Given the
+/// acoustic channel's `links`, each segment takes its link's colour ([`link_colour`]);
+/// without them (the ideal channel, or a recording) the tree is one colour.
+pub fn scene_update(
+    ns: u64,
+    leader: &[f64; 6],
+    vehicles: &[VehicleView],
+    links: Option<&[LinkView]>,
+) -> Vec<u8> {
     let mut entities = Vec::with_capacity(vehicles.len() + 2);
     let mut lead = entity(ns, LEADER_FRAME, "leader");
     lead["spheres"] = json!([{
@@ -481,6 +571,7 @@ pub fn scene_update(ns: u64, leader: &[f64; 6], vehicles: &[VehicleView]) -> Vec
         entities.push(Value::Object(e));
     }
     let mut points = Vec::new();
+    let mut colours = Vec::new();
     for v in vehicles {
         let Some(p) = v.parent else { continue };
         let from = if p == 0 {
@@ -491,6 +582,15 @@ pub fn scene_update(ns: u64, leader: &[f64; 6], vehicles: &[VehicleView]) -> Vec
         if let Some(from) = from {
             points.push(vec3(from));
             points.push(vec3(&v.eta[..3]));
+            if let Some(links) = links {
+                // A tree edge whose link is not listed has a modem off: no quality to show.
+                let c = links
+                    .iter()
+                    .find(|l| l.a == p.min(v.id) && l.b == p.max(v.id))
+                    .map_or(LINK_DOWN_COLOUR, link_colour);
+                colours.push(colour(&c));
+                colours.push(colour(&c));
+            }
         }
     }
     let mut tree = entity(ns, "tree", "communication tree");
@@ -501,7 +601,7 @@ pub fn scene_update(ns: u64, leader: &[f64; 6], vehicles: &[VehicleView]) -> Vec
         "scale_invariant": true,
         "points": points,
         "color": colour(&TREE_COLOUR),
-        "colors": [],
+        "colors": colours,
         "indices": [],
     }]);
     entities.push(Value::Object(tree));
@@ -539,7 +639,7 @@ mod tests {
 
     #[test]
     fn every_schema_is_json_and_names_itself() {
-        for t in Topic::ALL {
+        for t in Topic::every() {
             let spec = t.spec();
             let v: Value = serde_json::from_str(spec.schema).unwrap();
             assert_eq!(v["title"], spec.schema_name, "{}", spec.name);
@@ -575,7 +675,7 @@ mod tests {
 
     #[test]
     fn schemas_keep_to_the_subset_foxglove_reads() {
-        for t in Topic::ALL {
+        for t in Topic::every() {
             let spec = t.spec();
             let mut found = Vec::new();
             outside_the_subset(
@@ -654,7 +754,8 @@ mod tests {
                 active: false,
             },
         ];
-        let scene: Value = serde_json::from_slice(&scene_update(5, &leader, &vehicles)).unwrap();
+        let scene: Value =
+            serde_json::from_slice(&scene_update(5, &leader, &vehicles, None)).unwrap();
         let entities = scene["entities"].as_array().unwrap();
         assert_eq!(entities.len(), 5);
         let tree = entities.iter().find(|e| e["id"] == "tree").unwrap();
@@ -676,5 +777,123 @@ mod tests {
             .map(|t| t["child_frame_id"].as_str().unwrap())
             .collect();
         assert_eq!(children, ["ned", "leader", "auv1", "auv2", "auv3"]);
+    }
+    #[test]
+    fn a_packet_message_has_the_schema_fields_and_leaves_lost_out_when_delivered() {
+        let schema: Value = serde_json::from_str(Topic::Comms.spec().schema).unwrap();
+        let required: Vec<&str> = schema["required"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        let record = PacketRecord {
+            from: 0,
+            to: 2,
+            sent_at: 1.0,
+            at: 1.25,
+            distance_m: 300.0,
+            lost: None,
+        };
+        let delivered: Value = serde_json::from_slice(&to_json(&Packet::new(&record))).unwrap();
+        let keys: Vec<&str> = delivered
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
+        let mut want = required.clone();
+        want.sort_unstable();
+        assert_eq!(
+            keys, want,
+            "a delivered packet has exactly the required fields"
+        );
+        assert_eq!(delivered["delay_s"], 0.25);
+        assert_eq!(delivered["delivered"], true);
+        let lost: Value = serde_json::from_slice(&to_json(&Packet::new(&PacketRecord {
+            lost: Some(DropReason::HalfDuplex),
+            ..record
+        })))
+        .unwrap();
+        assert_eq!(lost["delivered"], false);
+        assert_eq!(lost["lost"], "half_duplex");
+        let reasons = schema["properties"]["lost"]["enum"].as_array().unwrap();
+        assert!(reasons.contains(&lost["lost"]));
+    }
+
+    #[test]
+    fn with_links_each_tree_edge_takes_its_link_colour_and_without_them_none() {
+        let leader = [0.0; 6];
+        let at = |x: f64| [x, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let vehicles = [
+            VehicleView {
+                id: 1,
+                eta: at(1.0),
+                parent: Some(0),
+                comm: true,
+                active: true,
+            },
+            VehicleView {
+                id: 2,
+                eta: at(2.0),
+                parent: Some(1),
+                comm: true,
+                active: true,
+            },
+            VehicleView {
+                id: 3,
+                eta: at(3.0),
+                parent: Some(2),
+                comm: true,
+                active: true,
+            },
+        ];
+        let link = |a, b, up, delivery_ratio| LinkView {
+            a,
+            b,
+            up,
+            age_s: 0.0,
+            delivery_ratio,
+        };
+        // 0-1 good, 1-2 fair (exactly on the band's edge), 2-3 poor; 0-2 not in the tree.
+        let links = [
+            link(0, 1, true, 0.95),
+            link(0, 2, true, 0.1),
+            link(1, 2, true, LINK_FAIR_RATIO),
+            link(2, 3, true, 0.2),
+        ];
+        let colours_of = |links: Option<&[LinkView]>| -> Vec<f64> {
+            let scene: Value =
+                serde_json::from_slice(&scene_update(0, &leader, &vehicles, links)).unwrap();
+            let tree = scene["entities"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|e| e["id"] == "tree")
+                .unwrap()
+                .clone();
+            tree["lines"][0]["colors"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| c["r"].as_f64().unwrap())
+                .collect()
+        };
+        let r = |c: [f64; 4]| [c[0], c[0]];
+        assert_eq!(
+            colours_of(Some(&links)),
+            [
+                r(LINK_GOOD_COLOUR),
+                r(LINK_FAIR_COLOUR),
+                r(LINK_POOR_COLOUR)
+            ]
+            .concat()
+        );
+        assert!(colours_of(None).is_empty());
+        let mut down = links;
+        down[0].up = false;
+        assert_eq!(colours_of(Some(&down))[..2], r(LINK_DOWN_COLOUR));
+        // A modem off: the link is not listed.
+        assert_eq!(colours_of(Some(&links[1..]))[..2], r(LINK_DOWN_COLOUR));
     }
 }

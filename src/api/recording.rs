@@ -1,6 +1,6 @@
 //! `GET /v1/sessions/{id}/recording.mcap`: a session's kept telemetry and its event log as
 //! an MCAP recording (the layout of [`crate::signals`], written by [`crate::recording`]),
-//! downloadable as a file that Foxglove opens.
+//! downloadable as a file that Foxglove opens; an acoustic session's adds the packets it kept.
 
 use std::io::{Seek, SeekFrom};
 use std::path::PathBuf;
@@ -39,6 +39,10 @@ pub async fn get_session_recording(
     let mut cursor = handle.telemetry_cursor(None, None, 1, None).await?;
     let replay = handle.export().await?;
     let mut log = handle.events().await?.applied;
+    // The packets resolved by the cut's last sample (each sample resolves those due by it).
+    let packets = handle
+        .packets(Some(cursor.last_time().unwrap_or(0.0)))
+        .await?;
     let ts = replay.scenario.ts_s;
     let last_step = cursor.last_time().map_or(0, |t| (t / ts).round() as u64);
     log.retain(|e| e.step <= last_step);
@@ -68,6 +72,7 @@ pub async fn get_session_recording(
                 scenario: &replay.scenario,
                 injected: &replay.events,
                 log: &log,
+                packets: packets.as_ref().map(|p| (&p.packets[..], p.not_kept)),
             },
             rows,
         )

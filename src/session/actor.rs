@@ -21,8 +21,8 @@ use super::handle::{
 use super::spill::Spill;
 use super::store::{Store, StoreError};
 use super::types::{
-    AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, RunMode, SessionError,
-    SessionInfo, SessionState, check_followers,
+    AssignmentOutcome, ControlAction, EventLog, InjectOutcome, PacketLog, Replay, RunMode,
+    SessionError, SessionInfo, SessionState, check_followers,
 };
 use crate::core::error::SimError;
 use crate::core::scenario::{Event, ScheduledEvent, event_sample, validate_slots};
@@ -855,6 +855,18 @@ impl Actor {
                     applied: self.sim.event_log().to_vec(),
                     pending: self.sim.pending_events(),
                 }));
+            }
+            Command::Packets(until, reply) => {
+                // Resolution order is by reception end, so the cut is a prefix.
+                let log = self.sim.packets().map(|(kept, not_kept)| PacketLog {
+                    packets: kept
+                        .iter()
+                        .take_while(|p| until.is_none_or(|u| p.at <= u))
+                        .cloned()
+                        .collect(),
+                    not_kept,
+                });
+                let _ = reply.send(Ok(log));
             }
             Command::Export(reply) => {
                 let ts = self.sim.sample_time();

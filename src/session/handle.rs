@@ -12,8 +12,8 @@ use uuid::Uuid;
 
 use super::controller::{ControllerLink, ControllerReply};
 use super::types::{
-    AssignmentOutcome, ControlAction, EventLog, InjectOutcome, Replay, SessionError, SessionInfo,
-    TriggerBatch, TriggerRecord,
+    AssignmentOutcome, ControlAction, EventLog, InjectOutcome, PacketLog, Replay, SessionError,
+    SessionInfo, TriggerBatch, TriggerRecord,
 };
 use crate::core::formation::Tree;
 use crate::core::scenario::Event;
@@ -66,6 +66,7 @@ pub(super) enum Command {
     Telemetry(TelemetryQuery, Reply<Vec<VehicleState>>),
     TelemetryPiece(TelemetryRead, Reply<TelemetryPiece>),
     Events(Reply<EventLog>),
+    Packets(Option<f64>, Reply<Option<PacketLog>>),
     Export(Reply<Replay>),
     Topology(Reply<Tree>),
     Recompute(Reply<Reconfiguration>),
@@ -397,6 +398,12 @@ impl SessionHandle {
     /// The event log and the pending events.
     pub async fn events(&self) -> Result<EventLog, SessionError> {
         self.ask(Command::Events).await
+    }
+
+    /// The acoustic channel's kept packets resolved by `until` (all when `None`), s; `None`
+    /// on the ideal channel.
+    pub async fn packets(&self, until: Option<f64>) -> Result<Option<PacketLog>, SessionError> {
+        self.ask(|r| Command::Packets(until, r)).await
     }
 
     /// Scenario + injected events: POST it back as a replay to rerun the session bit for bit.

@@ -28,6 +28,6 @@ pub use sweeps::{
 };
 pub use types::{
     AssignmentOutcome, CONTROL_ACTIONS, ControlAction, CreateSession, DEFAULT_SPEED, EventLog,
-    InjectOutcome, MAX_SPEED, MAX_STEPS_PER_CALL, MIN_SPEED, Replay, RunMode, SessionError,
-    SessionInfo, SessionState, TriggerBatch, TriggerRecord, check_followers,
+    InjectOutcome, MAX_SPEED, MAX_STEPS_PER_CALL, MIN_SPEED, PacketLog, Replay, RunMode,
+    SessionError, SessionInfo, SessionState, TriggerBatch, TriggerRecord, check_followers,
 };

@@ -9,7 +9,7 @@ use crate::core::de::{fields, no_fields, object, take_tag};
 use crate::core::error::SimError;
 use crate::core::formation::SlotAssignment;
 use crate::core::scenario::{Scenario, ScheduledEvent};
-use crate::core::sim::{LogEntry, Reconfiguration};
+use crate::core::sim::{LogEntry, PacketRecord, Reconfiguration};
 
 /// How a session's clock runs. Written `{"kind": "realtime", "speed": 2}` or
 /// `{"kind": "fast"}`; read also as the bare names `"realtime"` (speed 1) and `"fast"`.
@@ -323,6 +323,15 @@ pub struct EventLog {
     pub applied: Vec<LogEntry>,
     /// Scheduled, not yet applied.
     pub pending: Vec<ScheduledEvent>,
+}
+
+/// The acoustic channel's resolved packets a session kept, up to a time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PacketLog {
+    /// In resolution order (by the end of reception).
+    pub packets: Vec<PacketRecord>,
+    /// Resolved packets older than those kept, which the session no longer has.
+    pub not_kept: u64,
 }
 
 /// One trigger instant of one follower (any channel fired).

@@ -545,3 +545,73 @@ async fn foxglove_connections_count_in_the_websocket_clients_gauge() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
 }
+
+/// The tree's line in the next `/scene` message whose tree has an edge: its points and its
+/// per-point colours (as `r` components, enough to tell the link colours apart).
+async fn tree_of_next_scene(app: &TestApp, id: &str) -> (usize, Vec<f64>) {
+    let (mut ws, _) = connect(app, id, "foxglove.sdk.v1").await;
+    let channels = handshake(&mut ws).await;
+    send(
+        &mut ws,
+        json!({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels["/scene"].0}]}),
+    )
+    .await;
+    let deadline = Instant::now() + WAIT;
+    loop {
+        assert!(Instant::now() < deadline, "no scene with a tree edge");
+        let Frame::Data { payload, .. } = next(&mut ws).await else {
+            continue;
+        };
+        let tree = payload["entities"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["id"] == "tree")
+            .expect("a tree entity")["lines"][0]
+            .clone();
+        let points = tree["points"].as_array().unwrap().len();
+        if points == 0 {
+            continue;
+        }
+        let colours = tree["colors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c["r"].as_f64().unwrap())
+            .collect();
+        return (points, colours);
+    }
+}
+
+#[tokio::test]
+async fn over_the_acoustic_channel_each_tree_edge_is_coloured_by_its_link_and_ideal_not() {
+    use auvswarm::signals::{
+        LINK_DOWN_COLOUR, LINK_FAIR_COLOUR, LINK_GOOD_COLOUR, LINK_POOR_COLOUR,
+    };
+    let (app, _) = app().await;
+    let mut scenario = serde_json::to_value(preset("paper").unwrap()).unwrap();
+    let ideal = json!({"scenario": scenario.clone(), "mode": {"kind": "realtime", "speed": 1.0}});
+    scenario["comms"] = json!({"model": "acoustic", "preset": "evologics-s2c-18-34"});
+    let acoustic = json!({"scenario": scenario, "mode": {"kind": "realtime", "speed": 1.0}});
+    let mut ids = Vec::new();
+    for body in [ideal, acoustic] {
+        let r = app.post_json("/v1/sessions", &body).await;
+        assert_eq!(r.status(), 201);
+        let v: Value = r.json().await.unwrap();
+        ids.push(v["session"]["id"].as_str().unwrap().to_owned());
+    }
+
+    let (_, colours) = tree_of_next_scene(&app, &ids[0]).await;
+    assert!(colours.is_empty(), "the ideal tree is one colour");
+    let (points, colours) = tree_of_next_scene(&app, &ids[1]).await;
+    assert_eq!(colours.len(), points, "one colour per point");
+    let bands = [
+        LINK_GOOD_COLOUR[0],
+        LINK_FAIR_COLOUR[0],
+        LINK_POOR_COLOUR[0],
+        LINK_DOWN_COLOUR[0],
+    ];
+    assert!(colours.iter().all(|r| bands.contains(r)), "{colours:?}");
+    // Both ends of an edge have its link's colour.
+    assert!(colours.chunks(2).all(|c| c[0] == c[1]));
+}

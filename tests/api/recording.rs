@@ -1,7 +1,9 @@
 //! `GET /v1/sessions/{id}/recording.mcap` over a real server: the download read back with
 //! the `mcap` crate's reader matches the session's telemetry, events and export, two
 //! sessions of the same scenario give the same bytes, injected events are recorded as
-//! such, and unknown sessions are 404 with the envelope.
+//! such, an acoustic session's recording carries every packet the summary counts on
+//! `/auvswarm/comms` (an ideal one has no such channel), and unknown sessions are 404 with
+//! the envelope.
 
 use std::time::{Duration, Instant};
 
@@ -83,6 +85,11 @@ async fn a_finished_session_downloads_as_a_recording_of_its_telemetry_and_events
     );
     let rec = reader::read(&bytes);
     assert_eq!(rec.channels.len(), 7);
+    assert!(
+        !rec.channels.contains_key("/auvswarm/comms"),
+        "an ideal run declares no packet channel"
+    );
+    assert!(!rec.metadata.contains_key("packets_not_recorded"));
     for (topic, c) in &rec.channels {
         assert_eq!(
             (c.message_encoding.as_str(), c.schema_encoding.as_str()),
@@ -181,6 +188,81 @@ async fn injected_events_are_recorded_and_a_paused_session_is_recorded_so_far() 
     );
     assert!(last.data.get("parent").is_none(), "out of the tree");
     assert_eq!(rec.stats.message_end_time, 1_490_000_000);
+}
+
+#[tokio::test]
+async fn an_acoustic_session_records_every_packet_the_summary_counts() {
+    let app = spawn_app().await;
+    let mut scenario = short_paper(&app).await;
+    scenario["duration_s"] = json!(10.0);
+    scenario["events"] = json!([]);
+    scenario["comms"] = json!({"model": "acoustic", "preset": "evologics-s2c-18-34"});
+    let id = create(
+        &app,
+        json!({"scenario": scenario, "mode": {"kind": "fast"}, "autostart": false}),
+    )
+    .await;
+    // Paused 5 s in: the recording is of the run so far, and so is the summary.
+    let r = app
+        .post_json(
+            &format!("/v1/sessions/{id}/control"),
+            &json!({"action": "step", "steps": 500}),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+
+    let rec = reader::read(&download(&app, &id).await);
+    assert_eq!(rec.channels.len(), 8);
+    assert_eq!(
+        rec.channels["/auvswarm/comms"].schema_name,
+        "auvswarm.Packet"
+    );
+    assert_eq!(rec.metadata["packets_not_recorded"], "0");
+    let summary = json_of(&app, &format!("/v1/sessions/{id}/summary")).await;
+    let comms = &summary["summary"]["comms"];
+    let dropped = comms["dropped"].as_object().unwrap();
+    let count = |v: &Value| v.as_u64().unwrap();
+    // A busy sender puts nothing on the water: counted as dropped, never a packet.
+    let resolved = count(&comms["delivered"]) + dropped.values().map(count).sum::<u64>()
+        - count(&dropped["busy"]);
+    let packets: Vec<&reader::Msg> = rec.on("/auvswarm/comms").collect();
+    assert!(resolved > 100, "{resolved} packets in 5 s");
+    assert_eq!(packets.len() as u64, resolved);
+    let delivered = packets
+        .iter()
+        .filter(|m| m.data["delivered"] == true)
+        .count();
+    assert_eq!(delivered as u64, count(&comms["delivered"]));
+    for (reason, n) in dropped {
+        if reason == "busy" {
+            continue;
+        }
+        let lost = packets.iter().filter(|m| m.data["lost"] == *reason).count();
+        assert_eq!(lost as u64, count(n), "{reason}");
+    }
+    assert_eq!(rec.count("/auvswarm/state"), 5 * 500);
+    let last_sample = rec.on("/auvswarm/state").last().unwrap().log_time;
+    assert_eq!(last_sample, 4_990_000_000);
+    for m in &packets {
+        let d = &m.data;
+        let (sent, at) = (d["sent_at"].as_f64().unwrap(), d["at"].as_f64().unwrap());
+        assert_eq!(
+            m.log_time,
+            (at * 1e9).round() as u64,
+            "logged at the reception's end"
+        );
+        assert!(
+            m.log_time <= last_sample,
+            "resolved by the last sample: {d}"
+        );
+        assert!((d["delay_s"].as_f64().unwrap() - (at - sent)).abs() < 1e-12);
+        assert_eq!(d["delivered"] == true, d.get("lost").is_none(), "{d}");
+        assert_ne!(d["from"], d["to"]);
+    }
+    assert!(
+        packets.iter().any(|m| m.data["from"] == 0),
+        "the leader broadcasts"
+    );
 }
 
 #[tokio::test]

@@ -32,6 +32,7 @@ fn bytes_of(sim: &Simulation) -> Vec<u8> {
             scenario: sim.scenario(),
             injected: &[],
             log: sim.event_log(),
+            packets: None,
         },
         sim.telemetry(),
     )

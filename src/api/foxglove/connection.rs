@@ -242,7 +242,12 @@ impl Writer {
                 frames.push(message_data(
                     sub,
                     ns,
-                    &signals::scene_update(ns, &snapshot.leader, &views),
+                    &signals::scene_update(
+                        ns,
+                        &snapshot.leader,
+                        &views,
+                        snapshot.comms.as_ref().map(|c| &c.links[..]),
+                    ),
                 ));
             }
             if let Some(sub) = self.subscriptions.of(Topic::Observer) {
