@@ -890,7 +890,7 @@ mod tests {
             .concat()
         );
         assert!(colours_of(None).is_empty());
-        let mut down = links;
+        let mut down = links.clone();
         down[0].up = false;
         assert_eq!(colours_of(Some(&down))[..2], r(LINK_DOWN_COLOUR));
         // A modem off: the link is not listed.
