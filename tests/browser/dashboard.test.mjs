@@ -2,7 +2,8 @@
 // token, so the page's `?token=` path is exercised), headless Chromium driven by
 // playwright-core. The page creates the paper session at 20x real time, waits for its
 // scheduled 20 s reconfiguration, then a click on "Comm loss" must change the tree view
-// and the event log. Then the Sweeps view: the shipped `small` study, cut to eight 3 s runs,
+// and the event log; the same scenario over the acoustic channel shows the link legend and
+// the channel's figures, which the ideal one does not. Then the Sweeps view: the shipped `small` study, cut to eight 3 s runs,
 // started from the view, must show its progress, its report's success table and comparisons
 // and its figures inline; a long sweep started there must cancel from its row. Leaves
 // screenshots in target/browser/dashboard.png and sweeps.png.
@@ -221,6 +222,30 @@ async function main() {
     await page.click('[data-testid=error] button');
     // That 409 was asked for; from here on, nothing may fail on the page.
     pageErrors.length = 0;
+
+    // The paper session is ideal: no link legend, no channel figures.
+    const idealShown = await page.evaluate(() => ({
+      legend: !document.querySelector('[data-testid=link-legend]').hidden,
+      status: document.querySelector('[data-testid=status]').textContent,
+    }));
+    if (idealShown.legend || idealShown.status.includes('in flight')) {
+      throw new Error(`an ideal session shows channel state: ${JSON.stringify(idealShown)}`);
+    }
+    // The same scenario over the acoustic channel, pasted: the legend and the figures show.
+    const paper = await (await fetch(`${base}/v1/presets/paper`, { headers: { authorization: `Bearer ${token}` } })).json();
+    paper.scenario.comms = { model: 'acoustic', preset: 'evologics-s2c-18-34' };
+    await page.evaluate(() => { document.querySelector('#scenario-box').open = true; });
+    await page.fill('[data-testid=scenario]', JSON.stringify({ scenario: paper.scenario }));
+    await page.click('[data-testid=create]');
+    const acoustic = await waitFor('the link legend and the channel figures', 20_000, () => page.evaluate(() => {
+      const legend = document.querySelector('[data-testid=link-legend]');
+      const status = document.querySelector('[data-testid=status]').textContent;
+      const c = window.__auvswarm.comms;
+      return !legend.hidden && c && c.links.length === 15 && /links \d+ \/ 15 up/.test(status)
+        ? { counts: legend.dataset.counts, status } : null;
+    }));
+    log('acoustic session', acoustic.status, acoustic.counts);
+    await page.evaluate(() => { document.querySelector('#scenario-box').open = false; });
 
     // The Sweeps view: the shipped small study, loaded into the editor and cut down.
     await page.click('[data-testid=tab-sweeps]');
