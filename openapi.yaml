@@ -314,7 +314,9 @@ paths:
         samples (`duration_s / ts_s`) is 422 naming `ts_s` when the sample time is below the
         default 0.01 s and the duration would fit at it, else `duration_s`; bodies over the
         body limit (1 MiB by default) are 413, the message stating the limit. Scenario errors
-        name the field under its source (`scenario.followers[2].slot[1]`).
+        name the field under its source (`scenario.followers[2].slot[1]`); a `comms` value out
+        of range names the range and the unit (`scenario.comms.bit_rate_bps: must be above 0
+        and at most 1000000 bit/s, got -3`), an unknown modem preset lists the presets.
 
         Unless the server runs `--ephemeral`, the session is recorded in the store before the
         answer: after a restart it is listed again with the same id (see the README's
@@ -924,7 +926,8 @@ paths:
         Upgrades to a WebSocket on which one client computes the command of every follower
         whose controller is `{"kind": "external"}`. The server sends `hello`, then an
         `observation` at each control instant (state, reference, parent, formation error,
-        bounds, observer estimate, faults, limits); the client answers
+        bounds, observer estimate, faults, limits; over an acoustic channel the parent's
+        `message_age_s`, the age of the message its state comes from); the client answers
         `{"seq": N, "tau": {"2": [6 numbers]}}`, optionally with `"steps": k` to hold the
         command over k control instants. A `fast` session (the default for a scenario with an
         external follower) waits for each reply (lockstep); a `realtime` one does not. Bad
@@ -2025,6 +2028,200 @@ components:
             $ref: "#/components/schemas/ScheduledEvent"
         telemetry:
           $ref: "#/components/schemas/TelemetryParams"
+        comms:
+          $ref: "#/components/schemas/CommsParams"
+    CommsParams:
+      description: "The communication channel between the vehicles (docs/comms.md). `{\"model\": \"ideal\"}` (the default, left out of scenarios the server returns): every message arrives at once, never lost, as the paper assumes. `{\"model\": \"acoustic\", ...}`: an acoustic modem channel with propagation delay, bit rate, half duplex, collisions and packet loss; each node broadcasts its state message and a child controls against the newest message from its parent. Cross-field rules the schema cannot state are checked by the server (422 naming the field): `bit_rate_bps` and `error` are required unless the `preset` supplies them, `error.max_m` must exceed `error.certain_m`, `messages.period_s` and `messages.min_interval_s` must be at least the scenario's `ts_s`, `messages.max_interval_s` at least `messages.min_interval_s`, `stale_s` above the longest time between two messages (`period_s`, or `max_interval_s`), the two burst transition probabilities not both 0; at most 100 followers, ids up to 2147483647."
+      oneOf:
+        - $ref: "#/components/schemas/IdealComms"
+        - $ref: "#/components/schemas/AcousticComms"
+    IdealComms:
+      type: object
+      additionalProperties: false
+      required: [model]
+      properties:
+        model: { const: ideal }
+    AcousticComms:
+      description: An acoustic modem channel. Every field but `model` has a default, or comes from the `preset`; a field given beside a preset overrides the preset's value.
+      type: object
+      additionalProperties: false
+      required: [model]
+      properties:
+        model: { const: acoustic }
+        preset:
+          description: "A modem preset filling `bit_rate_bps`, the `snr` model's `carrier_khz` and `bandwidth_hz`, and (with a rated range) a default `range` error model with `max_m` = the rated range and `certain_m` = 0.8 × it. `evologics-s2c-18-34`: 4800 bit/s, 26 kHz, 16000 Hz, rated 3500 m. `whoi-micromodem-psk`: 5000 bit/s, 5000 Hz, no rated range (give `error`). Default none."
+          enum: [evologics-s2c-18-34, whoi-micromodem-psk, null]
+        sound_speed_m_s:
+          description: Speed of sound, m/s, 1400 to 1600 (sea and fresh water).
+          type: number
+          minimum: 1400
+          maximum: 1600
+          default: 1500
+        bit_rate_bps:
+          description: Modem bit rate, bit/s, above 0 and at most 1000000; required unless the preset sets it.
+          type: [number, "null"]
+          exclusiveMinimum: 0
+          maximum: 1000000
+        packet_bytes:
+          description: Bytes of one packet, 1 to 65535 (default 54, one state message).
+          type: [integer, "null"]
+          minimum: 1
+          maximum: 65535
+          default: 54
+        half_duplex:
+          description: A node that is transmitting cannot receive.
+          type: boolean
+          default: true
+        interference_range_m:
+          description: Senders farther than this from a receiver do not collide there, m, above 0 and at most 1000000 (default none, no limit).
+          type: [number, "null"]
+          exclusiveMinimum: 0
+          maximum: 1000000
+        error:
+          description: The packet error model; required unless the preset has a rated range.
+          anyOf:
+            - $ref: "#/components/schemas/CommsErrorModel"
+            - type: "null"
+        burst:
+          description: Optional bursty loss on top of the error model, one Gilbert–Elliott chain per directed link (default none).
+          anyOf:
+            - $ref: "#/components/schemas/CommsBurst"
+            - type: "null"
+        messages:
+          $ref: "#/components/schemas/CommsMessages"
+        stale_s:
+          description: A link that carried no packet either way for this long is lost (a `link_timeout` reconfiguration), s; above the longest time between two messages and at most 3600.
+          type: number
+          exclusiveMinimum: 0
+          maximum: 3600
+          default: 5
+        predict:
+          description: A child carries its parent's message forward over its age (constant acceleration) instead of holding it.
+          type: boolean
+          default: false
+        link_weight:
+          description: "The edge weight Prim rebuilds the tree with over the links up: `distance` (the reconfiguration metric, as on the ideal channel) or `etx` (that distance times the expected transmission count 1 / (r_ab · r_ba) from the measured delivery ratios)."
+          type: string
+          enum: [distance, etx]
+          default: distance
+    CommsErrorModel:
+      description: "How the probability that a packet is received in error depends on the link (docs/comms.md, Error models). `range`: every packet arrives below `certain_m`, a logistic fall-off to nothing at `max_m`. `snr`: sonar equation with Thorp absorption and uncoded BPSK."
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [model, certain_m, max_m]
+          properties:
+            model: { const: range }
+            certain_m:
+              description: Distance up to which every packet arrives, m, 0 to 1000000.
+              type: number
+              minimum: 0
+              maximum: 1000000
+            max_m:
+              description: Distance from which no packet arrives, m, above `certain_m` and at most 1000000.
+              type: number
+              exclusiveMinimum: 0
+              maximum: 1000000
+            steepness:
+              description: Steepness of the logistic between the two, dimensionless, above 0 and at most 100.
+              type: number
+              exclusiveMinimum: 0
+              maximum: 100
+              default: 10
+        - type: object
+          additionalProperties: false
+          required: [model, source_level_db, noise_level_db]
+          properties:
+            model: { const: snr }
+            source_level_db:
+              description: Source level SL, dB re 1 µPa at 1 m, 100 to 250.
+              type: number
+              minimum: 100
+              maximum: 250
+            spreading_k:
+              description: Spreading exponent k, 1 (cylindrical) to 2 (spherical).
+              type: number
+              minimum: 1
+              maximum: 2
+              default: 1.5
+            carrier_khz:
+              description: Carrier frequency f, kHz, 0.1 to 100; required unless the preset sets it.
+              type: [number, "null"]
+              minimum: 0.1
+              maximum: 100
+            noise_level_db:
+              description: Noise spectral density level NL, dB re 1 µPa²/Hz, 0 to 150.
+              type: number
+              minimum: 0
+              maximum: 150
+            bandwidth_hz:
+              description: Receiver bandwidth B, Hz, above 0 and at most 1000000; required unless the preset sets it.
+              type: [number, "null"]
+              exclusiveMinimum: 0
+              maximum: 1000000
+    CommsBurst:
+      description: Gilbert–Elliott bursty loss, a two-state Markov chain per directed link stepped once per packet; each value a probability in [0, 1], the two transitions not both 0.
+      type: object
+      additionalProperties: false
+      required: [p_good_to_bad, p_bad_to_good]
+      properties:
+        p_good_to_bad: { description: "Probability of going from the good to the bad state at a packet.", type: number, minimum: 0, maximum: 1 }
+        p_bad_to_good: { description: "Probability of going from the bad to the good state at a packet.", type: number, minimum: 0, maximum: 1 }
+        loss_good: { description: "Probability that a packet is lost in the good state.", type: number, minimum: 0, maximum: 1, default: 0 }
+        loss_bad: { description: "Probability that a packet is lost in the bad state.", type: number, minimum: 0, maximum: 1, default: 1 }
+    CommsMessages:
+      description: "When each node (the leader, then the followers in scenario order) broadcasts its state message. Default `{\"trigger\": \"periodic\", \"period_s\": 1, \"tdma\": true}`. `periodic`: every `period_s`; with `tdma` node j of n + 1 sends at j · period_s / (n + 1) into each period, so broadcasts take turns, without it every node at once. `event`: a node sends when ‖η̇ − η̇̂‖ > threshold · ‖η̇‖ + floor_rate or ‖η − η̂‖ > floor_pose (η̂, η̇̂ what its receivers make of its last message), no sooner than `min_interval_s` after its last message and no later than `max_interval_s`."
+      oneOf:
+        - type: object
+          additionalProperties: false
+          required: [trigger]
+          properties:
+            trigger: { const: periodic }
+            period_s:
+              description: Time between two messages of one node, s, at least the scenario's `ts_s` and at most 3600.
+              type: number
+              exclusiveMinimum: 0
+              maximum: 3600
+              default: 1
+            tdma:
+              description: Each node in its own slot of the period.
+              type: boolean
+              default: true
+        - type: object
+          additionalProperties: false
+          required: [trigger]
+          properties:
+            trigger: { const: event }
+            threshold:
+              description: Relative threshold δ on the rate, dimensionless, 0 to 10.
+              type: number
+              minimum: 0
+              maximum: 10
+              default: 0.1
+            floor_rate:
+              description: Absolute part of the rate threshold, m/s and rad/s, 0 to 100.
+              type: number
+              minimum: 0
+              maximum: 100
+              default: 0.05
+            floor_pose:
+              description: Pose threshold, m and rad, 0 to 10000.
+              type: number
+              minimum: 0
+              maximum: 10000
+              default: 0.5
+            min_interval_s:
+              description: Shortest time between two messages of one node, s, at least the scenario's `ts_s` and at most 3600.
+              type: number
+              exclusiveMinimum: 0
+              maximum: 3600
+              default: 0.25
+            max_interval_s:
+              description: Longest time between two messages of one node (a heartbeat that keeps links alive), s, at least `min_interval_s` and at most 3600.
+              type: number
+              exclusiveMinimum: 0
+              maximum: 3600
+              default: 2
     VehicleParams:
       description: Rigid-body and hydrodynamic parameters (paper Tables 1-2); every field defaults to the paper's vehicle.
       type: object
@@ -2329,8 +2526,8 @@ components:
         t: { type: number }
         cause:
           type: string
-          enum: [initial, comm_loss, comm_restore, formation_change, recompute]
-          description: Why the tree changed.
+          enum: [initial, comm_loss, comm_restore, formation_change, recompute, link_timeout, link_restored]
+          description: "Why the tree changed. On the acoustic channel, `link_timeout`: a tree link carried no packet, one way or the other, for `stale_s`; `link_restored`: a follower the channel had left out can be reached again."
         vehicle: { type: integer, minimum: 0 }
         parent: { $ref: "#/components/schemas/IdMap" }
         tree_cost: { type: number }
@@ -2339,6 +2536,111 @@ components:
         unassigned:
           type: array
           items: { type: integer, minimum: 0 }
+        links:
+          description: The links whose loss (`link_timeout`) or return (`link_restored`) caused it, as the two nodes measured them; absent when empty.
+          type: array
+          items: { $ref: "#/components/schemas/LinkReport" }
+    LinkReport:
+      description: A link at the reconfiguration it caused.
+      type: object
+      additionalProperties: false
+      required: [from, to, age_s, sent, delivered, dropped, delivery_ratio]
+      properties:
+        from: { description: "The parent's side (0 = leader).", type: integer, minimum: 0 }
+        to: { description: "The child's side.", type: integer, minimum: 0 }
+        age_s: { description: "Time since the older of its two directions last carried a packet, s.", type: number }
+        sent: { description: "Packets offered `from` → `to` so far.", type: integer, minimum: 0 }
+        delivered: { description: "Of them, received.", type: integer, minimum: 0 }
+        dropped: { $ref: "#/components/schemas/DropCounts" }
+        delivery_ratio: { description: "The lower of the two ends' measured delivery ratios (an exponential average over about the last ten packets, sequence-number gaps counting as losses).", type: number, minimum: 0, maximum: 1 }
+    DropCounts:
+      description: Packets lost, by reason.
+      type: object
+      additionalProperties: false
+      required: [range, half_duplex, collision, burst, bit_errors, busy]
+      properties:
+        range: { description: "Beyond the `range` model's `max_m`.", type: integer, minimum: 0 }
+        half_duplex: { description: "The receiver was transmitting during the reception.", type: integer, minimum: 0 }
+        collision: { description: "Another sender's signal overlapped it at the receiver.", type: integer, minimum: 0 }
+        burst: { description: "The link's Gilbert–Elliott chain lost it.", type: integer, minimum: 0 }
+        bit_errors: { description: "The error model's packet error draw.", type: integer, minimum: 0 }
+        busy: { description: "The sender was still transmitting its previous packet; nothing was sent.", type: integer, minimum: 0 }
+    CommsState:
+      description: The acoustic channel at the snapshot's sample (absent on the ideal channel).
+      type: object
+      additionalProperties: false
+      required: [in_flight, links]
+      properties:
+        in_flight: { description: "Packets on the water.", type: integer, minimum: 0 }
+        links:
+          description: Every pair of nodes with both modems on (0 = leader), by (a, b).
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [a, b, up, age_s, delivery_ratio]
+            properties:
+              a: { description: "The lower id of the two.", type: integer, minimum: 0 }
+              b: { description: "The higher id.", type: integer, minimum: 0 }
+              up: { description: "Both ends heard each other within `stale_s`.", type: boolean }
+              age_s: { description: "Time since the older of the two directions last carried a packet, s.", type: number }
+              delivery_ratio: { description: "The lower of the two directions' measured delivery ratios.", type: number, minimum: 0, maximum: 1 }
+    CommsSummary:
+      description: What the acoustic channel carried and cost over the run (absent on the ideal channel).
+      type: object
+      additionalProperties: false
+      required: [model, packet_bytes, transmit_s, sent, delivered, dropped, delivery_ratio, transmissions, mean_occupancy, link_timeouts, link_restores, followers, links, nodes]
+      properties:
+        model: { type: string, enum: [acoustic] }
+        packet_bytes: { description: "Bytes of one state message.", type: integer, minimum: 1 }
+        transmit_s: { description: "Time one packet occupies the sender, 8 · packet_bytes / bit_rate_bps, s.", type: number }
+        sent: { description: "Packets offered over every directed link (one broadcast counts once per addressee).", type: integer, minimum: 0 }
+        delivered: { description: "Packets received.", type: integer, minimum: 0 }
+        dropped: { $ref: "#/components/schemas/DropCounts" }
+        delivery_ratio: { description: "delivered / (delivered + dropped); null before any packet was resolved.", $ref: "#/components/schemas/Num" }
+        transmissions: { description: "Broadcasts put on the water, every node together.", type: integer, minimum: 0 }
+        mean_occupancy: { description: "Mean fraction of the run a node spent transmitting.", type: number, minimum: 0, maximum: 1 }
+        link_timeouts: { description: "Reconfigurations caused by a lost link.", type: integer, minimum: 0 }
+        link_restores: { description: "Reconfigurations caused by a link coming back.", type: integer, minimum: 0 }
+        followers:
+          description: Per follower, the age of the parent's message it controlled against, s (null if it never controlled).
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [id, message_age_mean_s, message_age_max_s]
+            properties:
+              id: { type: integer, minimum: 0 }
+              message_age_mean_s: { $ref: "#/components/schemas/Num" }
+              message_age_max_s: { $ref: "#/components/schemas/Num" }
+        links:
+          description: Per directed link (0 = leader).
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [from, to, sent, delivered, dropped, delay_p50_s, delay_p95_s, delay_max_s]
+            properties:
+              from: { type: integer, minimum: 0 }
+              to: { type: integer, minimum: 0 }
+              sent: { description: "Packets offered (including those refused because the sender was busy).", type: integer, minimum: 0 }
+              delivered: { type: integer, minimum: 0 }
+              dropped: { $ref: "#/components/schemas/DropCounts" }
+              delay_p50_s: { description: "Median delay of the delivered packets, s (null if none).", $ref: "#/components/schemas/Num" }
+              delay_p95_s: { description: "95th-percentile delay, s.", $ref: "#/components/schemas/Num" }
+              delay_max_s: { description: "Largest delay, s.", $ref: "#/components/schemas/Num" }
+        nodes:
+          description: Per sender (0 = leader).
+          type: array
+          items:
+            type: object
+            additionalProperties: false
+            required: [id, transmissions, busy_refusals, occupancy]
+            properties:
+              id: { type: integer, minimum: 0 }
+              transmissions: { type: integer, minimum: 0 }
+              busy_refusals: { description: "Sends refused while the modem was still transmitting.", type: integer, minimum: 0 }
+              occupancy: { description: "Fraction of the run spent transmitting.", type: number, minimum: 0, maximum: 1 }
     ReconfigurationResponse:
       type: object
       additionalProperties: false
@@ -2458,6 +2760,7 @@ components:
         vehicles:
           type: array
           items: { $ref: "#/components/schemas/VehicleState" }
+        comms: { $ref: "#/components/schemas/CommsState" }
     StateResponse:
       type: object
       additionalProperties: false
@@ -2481,6 +2784,7 @@ components:
         vehicles:
           type: array
           items: { $ref: "#/components/schemas/VehicleState" }
+        comms: { $ref: "#/components/schemas/CommsState" }
     TelemetryResponse:
       type: object
       additionalProperties: false
@@ -2588,6 +2892,7 @@ components:
         reconfigurations:
           type: array
           items: { $ref: "#/components/schemas/Reconfiguration" }
+        comms: { $ref: "#/components/schemas/CommsSummary" }
     # --- sweep schemas (begin) ---
     SweepSpec:
       description: A sweep spec, as in `api/sweeps/README.md`. Unknown fields are refused.

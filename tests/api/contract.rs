@@ -239,7 +239,7 @@ fn the_scenario_files_validate_against_the_scenario_schema() {
     let spec = spec();
     let v = validator(&spec, "#/components/schemas/Scenario");
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/api/scenarios");
-    for name in ["paper.json", "open-loop.json"] {
+    for name in ["paper.json", "open-loop.json", "acoustic.json"] {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         let instance: Value = serde_json::from_str(&text).unwrap();
         assert_valid(&v, &instance, name);

@@ -48,7 +48,8 @@ async fn ws_error_message(app: &TestApp, id: &str, frame: Value) -> String {
     }
 }
 
-fn assert_words(message: &str) {
+/// Fails if `message` uses a Rust type name or serde's wording instead of the spec's.
+pub(crate) fn assert_words(message: &str) {
     for rust in [
         "u64",
         "u32",

@@ -5,6 +5,7 @@ mod helpers;
 
 mod algorithms;
 mod auth;
+mod comms;
 mod contract;
 mod controller;
 mod dashboard;
