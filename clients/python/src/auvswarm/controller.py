@@ -37,6 +37,11 @@ MAX_REPLY_STEPS = 100_000
 _CONNECT_OPTIONS = {"legacy": True} if "legacy" in inspect.signature(connect).parameters else {}
 
 
+def _age(value: Any) -> float | None:
+    # The key is absent on the ideal channel; the server never sends null for it.
+    return None if value is None else float(value)
+
+
 def _vec(values: Any) -> np.ndarray:
     return np.array(values, dtype=np.float64)
 
@@ -113,6 +118,9 @@ class FollowerObservation:
     #: Actuator limits and the command now held, N and N·m, body frame.
     tau_max: np.ndarray
     tau_held: np.ndarray
+    #: Over an acoustic channel, the age of the parent message ``parent_eta`` and
+    #: ``parent_eta_dot`` come from, s; None on the ideal channel (they are the parent's own).
+    parent_message_age_s: float | None = None
 
     @classmethod
     def from_json(cls, follower_id: int, data: Mapping[str, Any]) -> "FollowerObservation":
@@ -125,7 +133,7 @@ class FollowerObservation:
             _vec(parent["eta_dot"]), _vec(data["z1"]), _vec(data["z2"]), _vec(data["rho"]),
             _vec(data["lower"]), _vec(data["upper"]), _vec(est["x2_hat"]), _vec(est["dl_hat"]),
             _vec(faults["health"]), _vec(faults["bias"]), _vec(data["tau_max"]),
-            _vec(data["tau_held"]))
+            _vec(data["tau_held"]), _age(parent.get("message_age_s")))
 
     @property
     def bound_violated(self) -> bool:

@@ -32,6 +32,10 @@ the new observation and τ the (clipped) command just sent; ``c`` is ``effort_we
 
 ``terminated`` when an observed follower's z₁ leaves (lower, upper) on any channel, or the run
 fails (numerical failure, or a reply later than ``timeout_ms`` under ``on_timeout="fail"``).
+Over an acoustic channel (the scenario's ``comms``) ``info["message_age_s"]`` maps each
+observed follower to the age of the parent message its reference comes from, s; the
+observation array is the same on every channel.
+
 ``truncated`` when the scenario's end is reached (or the session was deleted); the observation
 returned then is the last control instant's.
 """
@@ -207,6 +211,10 @@ class FormationEnv(gymnasium.Env):
         info = {"t": frame.t, "step": frame.step,
                 "active": [fid for fid in self.follower_ids if fid in frame.followers],
                 "violated": violated}
+        ages = {fid: f.parent_message_age_s for fid, f in frame.followers.items()
+                if fid in self.follower_ids and f.parent_message_age_s is not None}
+        if ages:
+            info["message_age_s"] = ages
         self._last_obs, self._last_info = obs, info
         return obs.copy(), copy.deepcopy(info)
 
