@@ -315,8 +315,8 @@ paths:
         default 0.01 s and the duration would fit at it, else `duration_s`; bodies over the
         body limit (1 MiB by default) are 413, the message stating the limit. Scenario errors
         name the field under its source (`scenario.followers[2].slot[1]`); a `comms` value out
-        of range names the range and the unit (`scenario.comms.bit_rate_bps: must be above 0
-        and at most 1000000 bit/s, got -3`), an unknown modem preset lists the presets.
+        of range names the range and the unit (`scenario.comms.bit_rate_bps: must be between 1
+        and 1000000 bit/s, got -3`), an unknown modem preset lists the presets.
 
         Unless the server runs `--ephemeral`, the session is recorded in the store before the
         answer: after a restart it is listed again with the same id (see the README's
@@ -2058,9 +2058,9 @@ components:
           maximum: 1600
           default: 1500
         bit_rate_bps:
-          description: Modem bit rate, bit/s, above 0 and at most 1000000; required unless the preset sets it.
+          description: Modem bit rate, bit/s, 1 to 1000000; required unless the preset sets it.
           type: [number, "null"]
-          exclusiveMinimum: 0
+          minimum: 1
           maximum: 1000000
         packet_bytes:
           description: Bytes of one packet, 1 to 65535 (default 54, one state message).
@@ -2096,9 +2096,10 @@ components:
           maximum: 3600
           default: 5
         predict:
-          description: A child carries its parent's message forward over its age (constant acceleration) instead of holding it.
-          type: boolean
-          default: false
+          description: "What a child makes of its parent's newest message over its age a: `none` holds it, `velocity` carries the pose forward at the message's rate (η + η̇ a), `acceleration` at constant acceleration (η + η̇ a + ½ η̈ a², η̇ + η̈ a; docs/comms.md measures how it amplifies down a deep tree)."
+          type: string
+          enum: [none, velocity, acceleration]
+          default: none
         link_weight:
           description: "The edge weight Prim rebuilds the tree with over the links up: `distance` (the reconfiguration metric, as on the ideal channel) or `etx` (that distance times the expected transmission count 1 / (r_ab · r_ba) from the measured delivery ratios)."
           type: string
@@ -2170,7 +2171,7 @@ components:
         loss_good: { description: "Probability that a packet is lost in the good state.", type: number, minimum: 0, maximum: 1, default: 0 }
         loss_bad: { description: "Probability that a packet is lost in the bad state.", type: number, minimum: 0, maximum: 1, default: 1 }
     CommsMessages:
-      description: "When each node (the leader, then the followers in scenario order) broadcasts its state message. Default `{\"trigger\": \"periodic\", \"period_s\": 1, \"tdma\": true}`. `periodic`: every `period_s`; with `tdma` node j of n + 1 sends at j · period_s / (n + 1) into each period, so broadcasts take turns, without it every node at once. `event`: a node sends when ‖η̇ − η̇̂‖ > threshold · ‖η̇‖ + floor_rate or ‖η − η̂‖ > floor_pose (η̂, η̇̂ what its receivers make of its last message), no sooner than `min_interval_s` after its last message and no later than `max_interval_s`."
+      description: "When each node (the leader, then the followers in scenario order) broadcasts its state message. Default `{\"trigger\": \"periodic\", \"period_s\": 1, \"tdma\": true}`. `periodic`: every `period_s`; with `tdma` node j of n + 1 sends at j · period_s / (n + 1) into each period, so broadcasts take turns, without it every node at once. `event`: at each of its instants (its TDMA slot of a `min_interval_s` frame, or any sample without `tdma`) a node sends when ‖η̇ − η̇̂‖ > threshold · ‖η̇‖ + floor_rate or ‖η − η̂‖ > floor_pose (η̂, η̇̂ what its receivers make of its last message), and at the latest once `max_interval_s` has passed."
       oneOf:
         - type: object
           additionalProperties: false
@@ -2209,7 +2210,7 @@ components:
               type: number
               minimum: 0
               maximum: 10000
-              default: 0.5
+              default: 0.05
             min_interval_s:
               description: Shortest time between two messages of one node, s, at least the scenario's `ts_s` and at most 3600.
               type: number
@@ -2222,6 +2223,10 @@ components:
               exclusiveMinimum: 0
               maximum: 3600
               default: 2
+            tdma:
+              description: The trigger is checked only in the node's TDMA slot of a `min_interval_s` frame; without it at every sample, and broadcasts may collide.
+              type: boolean
+              default: true
     VehicleParams:
       description: Rigid-body and hydrodynamic parameters (paper Tables 1-2); every field defaults to the paper's vehicle.
       type: object
@@ -2544,15 +2549,29 @@ components:
       description: A link at the reconfiguration it caused.
       type: object
       additionalProperties: false
-      required: [from, to, age_s, sent, delivered, dropped, delivery_ratio]
+      required: [from, to, age_s, measured_ratio, directions]
       properties:
         from: { description: "The parent's side (0 = leader).", type: integer, minimum: 0 }
         to: { description: "The child's side.", type: integer, minimum: 0 }
-        age_s: { description: "Time since the older of its two directions last carried a packet, s.", type: number }
-        sent: { description: "Packets offered `from` → `to` so far.", type: integer, minimum: 0 }
-        delivered: { description: "Of them, received.", type: integer, minimum: 0 }
-        dropped: { $ref: "#/components/schemas/DropCounts" }
-        delivery_ratio: { description: "The lower of the two ends' measured delivery ratios (an exponential average over about the last ten packets, sequence-number gaps counting as losses).", type: number, minimum: 0, maximum: 1 }
+        age_s: { description: "Time since the quieter direction last carried a packet, s.", type: number }
+        measured_ratio: { description: "The lower of the two ends' delivery ratios as they measure them (an exponential average over about the last ten packets, sequence-number gaps counting as losses): what ETX weights use.", type: number, minimum: 0, maximum: 1 }
+        directions:
+          description: "`from` → `to`, then `to` → `from`: the channel's record of each direction over the run so far."
+          type: array
+          minItems: 2
+          maxItems: 2
+          items:
+            type: object
+            additionalProperties: false
+            required: [from, to, silent_s, sent, delivered, dropped, delivery_ratio]
+            properties:
+              from: { description: "Sender.", type: integer, minimum: 0 }
+              to: { description: "Receiver.", type: integer, minimum: 0 }
+              silent_s: { description: "Time since a packet last arrived this way, s.", type: number }
+              sent: { description: "Packets offered.", type: integer, minimum: 0 }
+              delivered: { description: "Of them, received.", type: integer, minimum: 0 }
+              dropped: { $ref: "#/components/schemas/DropCounts" }
+              delivery_ratio: { description: "delivered / (delivered + dropped); null before any was resolved.", $ref: "#/components/schemas/Num" }
     DropCounts:
       description: Packets lost, by reason.
       type: object

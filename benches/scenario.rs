@@ -1,5 +1,5 @@
 //! Whole-scenario benchmarks, under the coupled and the multirate integration: the paper
-//! scenario end to end, the cost per sample of generated swarms of 5, 20, 100 and 1000
+//! scenario end to end (and over the acoustic channel), the cost per sample of generated swarms of 5, 20, 100 and 1000
 //! followers, and the CLI's output writing (telemetry.csv alone, and every output file). `cargo run --release --example timings` prints the same figures as
 //! one table.
 
@@ -24,6 +24,31 @@ fn paper_scenario(c: &mut Criterion) {
         let mut s = scenario::paper();
         s.integration = integration(name);
         g.bench_with_input(BenchmarkId::new("100s_5_followers", name), &s, |b, s| {
+            b.iter(|| {
+                let mut sim = Simulation::new(s.clone(), Some(1)).unwrap();
+                sim.run_to_end();
+                black_box(sim.step_index())
+            })
+        });
+    }
+    g.finish();
+}
+
+/// The paper scenario over the ideal channel and over the shipped example's acoustic channel,
+/// nothing else changed: the channel's cost (its goal: at most 20 % of the simulation time).
+fn paper_channel(c: &mut Criterion) {
+    let example: scenario::Scenario =
+        serde_json::from_str(include_str!("../api/scenarios/paper-acoustic.json")).unwrap();
+    let mut g = c.benchmark_group("paper_channel");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(10_000));
+    for (label, comms) in [
+        ("ideal", scenario::paper().comms),
+        ("acoustic", example.comms.clone()),
+    ] {
+        let mut s = scenario::paper();
+        s.comms = comms;
+        g.bench_with_input(BenchmarkId::new("100s_5_followers", label), &s, |b, s| {
             b.iter(|| {
                 let mut sim = Simulation::new(s.clone(), Some(1)).unwrap();
                 sim.run_to_end();
@@ -83,5 +108,11 @@ fn outputs(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, paper_scenario, swarm_per_sample, outputs);
+criterion_group!(
+    benches,
+    paper_scenario,
+    paper_channel,
+    swarm_per_sample,
+    outputs
+);
 criterion_main!(benches);

@@ -3,7 +3,8 @@
 //!     cargo run --release --example timings [-- --quick]
 //!
 //! * the paper scenario, simulation only (what `summary.json`'s `wall_time_s` reports), median
-//!   of five runs;
+//!   of five runs, over the ideal channel and over the acoustic channel of
+//!   `api/scenarios/paper-acoustic.json`;
 //! * `auvswarm run paper --out DIR` without process start-up: the simulation, then every
 //!   output file (telemetry.csv, the JSON files and the figures), split into the two;
 //! * generated grid swarms (`core::scenario::swarm`) of 100 and 1000 followers, 10 s simulated,
@@ -47,14 +48,26 @@ fn with_scheme(mut s: scenario::Scenario, name: &str) -> scenario::Scenario {
     s
 }
 
+/// The paper scenario with the shipped example's acoustic channel and nothing else changed.
+fn paper_acoustic() -> scenario::Scenario {
+    let example: scenario::Scenario =
+        serde_json::from_str(include_str!("../api/scenarios/paper-acoustic.json"))
+            .expect("the shipped example parses");
+    let mut s = scenario::paper();
+    s.comms = example.comms;
+    s
+}
+
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
     println!("| work | integration | wall | real time | note |");
     println!("|---|---|---|---|---|");
 
+    let mut ideal_medians = Vec::new();
     for name in SCHEMES {
         let paper = with_scheme(scenario::paper(), name);
         let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
+        ideal_medians.push(median(walls.clone()));
         row(
             "paper scenario, simulation only",
             name,
@@ -63,6 +76,22 @@ fn main() -> anyhow::Result<()> {
             &format!(
                 "5 followers, median of 5 (min {:.3} s)",
                 walls.iter().copied().fold(f64::INFINITY, f64::min)
+            ),
+        );
+    }
+
+    for (name, ideal) in SCHEMES.into_iter().zip(ideal_medians) {
+        let paper = with_scheme(paper_acoustic(), name);
+        let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
+        let wall = median(walls);
+        row(
+            "paper scenario over the acoustic channel, simulation only",
+            name,
+            wall,
+            paper.duration_s,
+            &format!(
+                "`api/scenarios/paper-acoustic.json`, median of 5: the channel adds {:+.1} %",
+                (wall / ideal - 1.0) * 100.0
             ),
         );
     }

@@ -25,7 +25,7 @@ async fn an_acoustic_channel_out_of_range_is_refused_naming_the_field_and_the_ra
         (
             json!({"model": "acoustic", "preset": preset, "bit_rate_bps": -3}),
             "scenario.comms.bit_rate_bps",
-            "above 0 and at most 1000000 bit/s, got -3",
+            "between 1 and 1000000 bit/s, got -3",
         ),
         (
             json!({"model": "acoustic", "preset": preset,
@@ -94,7 +94,7 @@ async fn an_acoustic_channel_out_of_range_is_refused_naming_the_field_and_the_ra
     // section.
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/api/scenarios/acoustic.json"
+        "/api/scenarios/paper-acoustic.json"
     ))
     .unwrap();
     let mut fine: Value = serde_json::from_str(&text).unwrap();

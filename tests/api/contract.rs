@@ -239,7 +239,15 @@ fn the_scenario_files_validate_against_the_scenario_schema() {
     let spec = spec();
     let v = validator(&spec, "#/components/schemas/Scenario");
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/api/scenarios");
-    for name in ["paper.json", "open-loop.json", "acoustic.json"] {
+    // Every shipped example, so a new one cannot be left out.
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".json"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 4, "{names:?}");
+    for name in &names {
         let text = std::fs::read_to_string(format!("{dir}/{name}")).unwrap();
         let instance: Value = serde_json::from_str(&text).unwrap();
         assert_valid(&v, &instance, name);

@@ -98,20 +98,29 @@ fn every_delivered_message_took_distance_over_c_plus_its_bits_over_the_rate() {
     }
 }
 
-/// Follower 5 pushed sideways by a constant open-loop thrust, under a 20-30 m range model.
+/// Follower 5 pushed sideways by a constant open-loop thrust, under a 20-30 m range model: the
+/// shipped example `api/scenarios/acoustic-drift.json`, which is the quiet paper formation for
+/// 40 s but for that follower and the channel.
 fn drifting() -> Scenario {
-    let mut s = quiet_paper(40.0);
-    s.followers[4].controller = Some(
+    let s: Scenario =
+        serde_json::from_str(include_str!("../../api/scenarios/acoustic-drift.json")).unwrap();
+    let mut expected = with_comms(
+        quiet_paper(40.0),
+        json!({"model": "acoustic", "bit_rate_bps": 4800,
+               "error": {"model": "range", "certain_m": 20, "max_m": 30}, "stale_s": 3}),
+    );
+    expected.name = s.name.clone();
+    expected.followers[4].controller = Some(
         serde_json::from_value(
             json!({"kind": "open_loop", "tau": [0.0, 60.0, 0.0, 0.0, 0.0, 0.0]}),
         )
         .unwrap(),
     );
-    with_comms(
-        s,
-        json!({"model": "acoustic", "bit_rate_bps": 4800,
-               "error": {"model": "range", "certain_m": 20, "max_m": 30}, "stale_s": 3}),
-    )
+    assert_eq!(
+        serde_json::to_value(&s).unwrap(),
+        serde_json::to_value(&expected).unwrap()
+    );
+    s
 }
 
 #[test]
@@ -369,4 +378,21 @@ fn tdma_slots_shorter_than_a_packet_are_warned_about() {
     // Six nodes of 90 ms packets (54 bytes at 4,800 bit/s) need a frame of 0.54 s.
     assert!(warned(0.5));
     assert!(!warned(0.6));
+}
+
+/// The shipped example is the paper scenario with a channel: its degradation figures in
+/// docs/comms.md compare like with like.
+#[test]
+fn the_shipped_acoustic_example_is_the_paper_scenario_but_for_its_channel() {
+    let text = include_str!("../../api/scenarios/paper-acoustic.json");
+    let example: Scenario = serde_json::from_str(text).expect("the example decodes");
+    assert!(!example.comms.is_ideal(), "the example has a channel");
+    let mut as_paper = example.clone();
+    as_paper.comms = scenario::paper().comms;
+    as_paper.name = scenario::paper().name;
+    assert_eq!(
+        serde_json::to_value(&as_paper).unwrap(),
+        serde_json::to_value(scenario::paper()).unwrap()
+    );
+    Simulation::new(example, None).expect("the example validates");
 }

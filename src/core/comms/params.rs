@@ -496,7 +496,14 @@ impl AcousticParams {
                     "required (bit/s) unless a preset sets it",
                 )
             })?;
-        check_positive(f("bit_rate_bps"), bit_rate_bps, MAX_BIT_RATE_BPS, " bit/s")?;
+        // At least 1 bit/s: below it a packet outlasts any run and the figures lose meaning.
+        check_range(
+            f("bit_rate_bps"),
+            bit_rate_bps,
+            1.0,
+            MAX_BIT_RATE_BPS,
+            " bit/s",
+        )?;
         let packet_bytes = self.packet_bytes.unwrap_or(STATE_MESSAGE_BYTES);
         if packet_bytes == 0 || packet_bytes > MAX_PACKET_BYTES {
             return Err(SimError::invalid(

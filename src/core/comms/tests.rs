@@ -421,7 +421,7 @@ fn validation_names_the_field_and_the_valid_range() {
     );
     assert_eq!(f, "comms.bit_rate_bps");
     assert!(
-        m.contains("above 0 and at most 1000000 bit/s") && m.contains("-3"),
+        m.contains("between 1 and 1000000 bit/s") && m.contains("-3"),
         "{m}"
     );
 
