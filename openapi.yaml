@@ -2216,13 +2216,13 @@ components:
               type: number
               exclusiveMinimum: 0
               maximum: 3600
-              default: 0.25
+              default: 1
             max_interval_s:
               description: Longest time between two messages of one node (a heartbeat that keeps links alive), s, at least `min_interval_s` and at most 3600.
               type: number
               exclusiveMinimum: 0
               maximum: 3600
-              default: 2
+              default: 3
             tdma:
               description: The trigger is checked only in the node's TDMA slot of a `min_interval_s` frame; without it at every sample, and broadcasts may collide.
               type: boolean

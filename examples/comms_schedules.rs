@@ -40,7 +40,7 @@ fn main() -> anyhow::Result<()> {
             acoustic("velocity", periodic(1.0)),
         ),
         (
-            "event (defaults: 0.25-2 s), predict velocity",
+            "event (defaults: δ 0.1, floors 0.05, 1-3 s), predict velocity",
             acoustic("velocity", json!({"trigger": "event"})),
         ),
         (

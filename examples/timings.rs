@@ -63,11 +63,9 @@ fn main() -> anyhow::Result<()> {
     println!("| work | integration | wall | real time | note |");
     println!("|---|---|---|---|---|");
 
-    let mut ideal_medians = Vec::new();
     for name in SCHEMES {
         let paper = with_scheme(scenario::paper(), name);
         let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
-        ideal_medians.push(median(walls.clone()));
         row(
             "paper scenario, simulation only",
             name,
@@ -80,18 +78,26 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
-    for (name, ideal) in SCHEMES.into_iter().zip(ideal_medians) {
-        let paper = with_scheme(paper_acoustic(), name);
-        let walls: Vec<f64> = (0..5).map(|_| run(paper.clone()).1).collect();
-        let wall = median(walls);
+    // Ideal and acoustic runs interleaved, compared by their fastest: the least disturbed by
+    // whatever else the machine does.
+    for name in SCHEMES {
+        let ideal = with_scheme(scenario::paper(), name);
+        let acoustic = with_scheme(paper_acoustic(), name);
+        let (mut walls_ideal, mut walls_acoustic) = (Vec::new(), Vec::new());
+        for _ in 0..7 {
+            walls_ideal.push(run(ideal.clone()).1);
+            walls_acoustic.push(run(acoustic.clone()).1);
+        }
+        let min = |w: &[f64]| w.iter().copied().fold(f64::INFINITY, f64::min);
+        let (fast_ideal, fast_acoustic) = (min(&walls_ideal), min(&walls_acoustic));
         row(
             "paper scenario over the acoustic channel, simulation only",
             name,
-            wall,
-            paper.duration_s,
+            median(walls_acoustic),
+            acoustic.duration_s,
             &format!(
-                "`api/scenarios/paper-acoustic.json`, median of 5: the channel adds {:+.1} %",
-                (wall / ideal - 1.0) * 100.0
+                "`api/scenarios/paper-acoustic.json`, median of 7; fastest {fast_acoustic:.3} s against {fast_ideal:.3} s ideal: the channel adds {:+.1} %",
+                (fast_acoustic / fast_ideal - 1.0) * 100.0
             ),
         );
     }

@@ -356,3 +356,47 @@ fn a_scenario_with_an_external_controller_runs_and_warns_that_its_command_stays_
         "{stderr}"
     );
 }
+
+/// Issue 16's command: over the acoustic channel the run prints what the channel cost and the
+/// links behind each rebuild, and writes every packet to comms.csv; the drift example loses
+/// AUV-5 to range.
+#[test]
+fn an_acoustic_run_prints_the_channel_and_writes_every_packet() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run_to(&repo("api/scenarios/acoustic-drift.json"), dir.path(), &[]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let timeout = stdout
+        .lines()
+        .find(|l| l.contains("link_timeout"))
+        .unwrap_or_else(|| panic!("no link_timeout line in\n{stdout}"));
+    assert!(timeout.contains("link 3↔5 silent"), "{timeout}");
+    let channel: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("channel:"))
+        .collect();
+    assert_eq!(channel.len(), 2, "{stdout}");
+    assert!(channel[1].contains("link timeouts 1"), "{}", channel[1]);
+
+    let csv = std::fs::read_to_string(dir.path().join("comms.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("sent_at,at,from,to,distance_m,delay_s,outcome")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    let comms = &summary["comms"];
+    let count = |outcome: &str| rows.iter().filter(|r| r[6] == outcome).count() as u64;
+    assert_eq!(rows.len() as u64, comms["sent"].as_u64().unwrap());
+    assert_eq!(count("delivered"), comms["delivered"].as_u64().unwrap());
+    assert_eq!(count("range"), comms["dropped"]["range"].as_u64().unwrap());
+    assert!(count("range") > 0);
+    // A packet lost beyond the range model's 30 m was sent over more than 30 m.
+    assert!(
+        rows.iter()
+            .filter(|r| r[6] == "range")
+            .all(|r| r[4].parse::<f64>().unwrap() >= 30.0)
+    );
+}

@@ -295,6 +295,11 @@ fn the_event_trigger_sends_fewer_messages_than_the_period_it_may_reach() {
     // In TDMA slots nothing collides, and the heartbeat bounds every gap: no link timed out.
     assert_eq!(e.dropped.collision + e.dropped.half_duplex, 0);
     assert_eq!(e.link_timeouts, 0);
+    // The defaults leave every node a TDMA slot longer than a packet in the paper's swarm.
+    let defaults = every(json!({"trigger": "event"})).comms.unwrap();
+    assert_eq!(defaults.dropped.collision + defaults.dropped.half_duplex, 0);
+    assert_eq!(defaults.link_timeouts, 0);
+    assert!(defaults.transmissions < p.transmissions);
 }
 
 #[test]

@@ -142,10 +142,10 @@ pub struct EventMessages {
     /// Pose threshold, m and rad (default 0.05).
     #[serde(default = "default_floor_pose")]
     pub floor_pose: f64,
-    /// Shortest time between two messages of one node, s (default 0.25).
+    /// Shortest time between two messages of one node, s (default 1).
     #[serde(default = "default_min_interval")]
     pub min_interval_s: f64,
-    /// Longest time between two messages of one node, s (default 2).
+    /// Longest time between two messages of one node, s (default 3).
     #[serde(default = "default_max_interval")]
     pub max_interval_s: f64,
     /// The trigger is checked only in the node's TDMA slot of a `min_interval_s` frame, as
@@ -164,11 +164,13 @@ fn default_floor_rate() -> f64 {
 fn default_floor_pose() -> f64 {
     0.05
 }
+// As the periodic schedule's 1 s: a TDMA frame of 0.25 s over the paper's six nodes gives
+// slots shorter than one EvoLogics packet and loses nearly everything (docs/comms.md).
 fn default_min_interval() -> f64 {
-    0.25
+    1.0
 }
 fn default_max_interval() -> f64 {
-    2.0
+    3.0
 }
 
 /// Every `predict` a channel takes.
