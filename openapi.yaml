@@ -2712,7 +2712,7 @@ components:
       description: "One follower at one sample: the one vehicle-state type of telemetry rows, the snapshot's vehicles and the stream's state frames. State, observer and control quantities belong to the same sample `t` (the command is the one computed from that state, held over [t, t + Ts)). A value that does not apply is null (an empty cell in CSV)."
       type: object
       additionalProperties: false
-      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, saturated, triggered, parent, comm, active, slot, faulted, vc]
+      required: [t, vehicle, eta, v, x2_hat, dl_true, dl_hat, z1, rho, lower, upper, bound_violation, s, u, tau_cmd, tau_act, saturated, triggered, parent, comm, active, slot, faulted, vc, message_age_s]
       properties:
         t: { description: "Simulated time of the sample, s.", type: number }
         vehicle: { description: "Follower id.", type: integer, minimum: 0 }
@@ -2765,6 +2765,10 @@ components:
           anyOf: [{ $ref: "#/components/schemas/Vec3" }, { type: "null" }]
         faulted: { description: "An actuator fault has begun (its onset is at or before `t`).", type: boolean }
         vc: { description: "Current velocity, m/s, NED.", $ref: "#/components/schemas/Vec3" }
+        message_age_s:
+          description: "Over the acoustic channel (docs/comms.md), the age of the parent's message the command was computed from, s; null on the ideal channel (where it is always 0) and out of formation."
+          type: [number, "null"]
+          minimum: 0
     Snapshot:
       type: object
       additionalProperties: false

@@ -24,6 +24,7 @@ pub fn telemetry_header() -> String {
     for k in 1..=6 {
         let _ = write!(h, ",sat_{k}");
     }
+    h.push_str(",message_age_s");
     h
 }
 
@@ -143,6 +144,10 @@ fn format_row(line: &mut String, digits: &mut ryu::Buffer, r: &VehicleState) {
     }
     for on in r.saturated {
         flag(line, on);
+    }
+    match r.message_age_s {
+        Some(age) => num(line, digits, age),
+        None => line.push(','),
     }
     line.push('\n');
 }

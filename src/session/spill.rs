@@ -12,7 +12,7 @@ use std::path::Path;
 use crate::core::sim::VehicleState;
 
 /// Bytes of one record (see [`encode`]).
-pub const RECORD_BYTES: usize = 8 + 4 + 8 * 48 + 5 * 49 + 16 + 5 + 25 + 24;
+pub const RECORD_BYTES: usize = 8 + 4 + 8 * 48 + 5 * 49 + 16 + 5 + 25 + 24 + 9;
 
 /// The spilled rows of one session: run-long indices `0..rows()`.
 pub struct Spill {
@@ -108,6 +108,8 @@ fn encode(r: &VehicleState, out: &mut Vec<u8>) {
     out.push(u8::from(r.slot.is_some()));
     put_f(out, &r.slot.unwrap_or([0.0; 3]));
     put_f(out, &r.vc);
+    out.push(u8::from(r.message_age_s.is_some()));
+    put_f(out, &[r.message_age_s.unwrap_or(0.0)]);
 }
 
 /// Reads a record [`encode`] wrote.
@@ -154,6 +156,8 @@ fn decode(bytes: &[u8]) -> VehicleState {
     let has_slot = r.b();
     let slot = r.f3();
     let vc = r.f3();
+    let has_age = r.b();
+    let age = r.f();
     VehicleState {
         t,
         vehicle,
@@ -179,6 +183,7 @@ fn decode(bytes: &[u8]) -> VehicleState {
         slot: has_slot.then_some(slot),
         faulted,
         vc,
+        message_age_s: has_age.then_some(age),
     }
 }
 
@@ -220,6 +225,7 @@ mod tests {
             slot: (!k.is_multiple_of(4)).then_some([1.5, -2.5, 0.0]),
             faulted: k.is_multiple_of(2),
             vc: [0.25, -0.125, 1.0 / 3.0],
+            message_age_s: (k % 3 == 1).then_some(0.1 + f64::from(k)),
         }
     }
 

@@ -401,3 +401,29 @@ fn the_shipped_acoustic_example_is_the_paper_scenario_but_for_its_channel() {
     );
     Simulation::new(example, None).expect("the example validates");
 }
+
+/// Each telemetry row carries the age of the parent message its command used: none on the
+/// ideal channel, and over the acoustic one the ages the summary's per-follower figures sum up.
+#[test]
+fn telemetry_rows_carry_the_parent_message_age_over_the_channel_only() {
+    let (ideal, _) = run(quiet_paper(5.0));
+    assert!(ideal.telemetry().iter().all(|r| r.message_age_s.is_none()));
+
+    let (sim, summary) = run(with_comms(quiet_paper(5.0), evologics()));
+    let comms = summary.comms.expect("acoustic");
+    for f in &comms.followers {
+        let ages: Vec<f64> = sim
+            .telemetry()
+            .iter()
+            .filter(|r| r.vehicle == f.id && r.active)
+            .map(|r| {
+                r.message_age_s
+                    .expect("an active follower over the channel")
+            })
+            .collect();
+        assert!(!ages.is_empty());
+        assert!(ages.iter().all(|&a| a >= 0.0));
+        let max = ages.iter().copied().fold(0.0, f64::max);
+        assert_eq!(Some(max), f.message_age_max_s, "follower {}", f.id);
+    }
+}

@@ -41,12 +41,21 @@ def test_an_acoustic_run_reports_its_channel_and_an_ideal_one_does_not(client, s
     assert all(0.0 <= age < ACOUSTIC["stale_s"] for age in ages.values()), ages
     links = client.state(sid)["comms"]["links"]
     assert len(links) == 15 and all(link["up"] for link in links), links
+    # Every telemetry row in formation carries the age of the parent message it used; the
+    # largest per follower is the summary's.
+    cols = client.telemetry(sid)
+    assert cols["message_age_s"].shape == cols["t"].shape
+    for vehicle, age in ages.items():
+        mine = cols["message_age_s"][(cols["vehicle"] == vehicle) & cols["active"]]
+        assert mine.size > 0 and np.all(np.isfinite(mine))
+        assert mine.max() == pytest.approx(age, abs=1e-12)
     client.delete_session(sid)
 
     ideal = client.create_session(scenario=scenario(0.5), mode="fast")["id"]
     client.wait(ideal, timeout=60)
     assert "comms" not in client.summary(ideal)
     assert "comms" not in client.state(ideal)
+    assert np.all(np.isnan(client.telemetry(ideal)["message_age_s"]))
     client.delete_session(ideal)
 
 

@@ -63,6 +63,8 @@ struct Follower {
     tau_act: Vector6,
     u: Vector6,
     diag: Option<ControlDiagnostics>,
+    /// Age of the parent message the last control used, s (over the acoustic channel only).
+    message_age: Option<f64>,
     z1: Option<Vector6>,
     accel_est: Vector6,
     triggered: [bool; 6],

@@ -121,6 +121,10 @@ pub struct VehicleState {
     pub faulted: bool,
     /// Current velocity, m/s, NED.
     pub vc: [f64; 3],
+    /// Age of the parent's message the command was computed from, s: over the acoustic
+    /// channel, while in formation (None on the ideal channel, where it is always 0).
+    #[serde(default)]
+    pub message_age_s: Option<f64>,
 }
 
 impl VehicleState {

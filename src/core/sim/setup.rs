@@ -87,6 +87,7 @@ impl Simulation {
                 tau_act: Vector6::zeros(),
                 u: Vector6::zeros(),
                 diag: None,
+                message_age: None,
                 z1: Some(z1_0[i]),
                 accel_est: Vector6::zeros(),
                 triggered: [false; 6],

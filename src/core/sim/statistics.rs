@@ -243,6 +243,7 @@ impl Simulation {
             slot: f.slot,
             faulted: f.plant.actuators.faulted_at(t),
             vc: self.sample_vc,
+            message_age_s: f.message_age,
         }
     }
 

@@ -60,6 +60,7 @@ impl Simulation {
                 self.note_message_age(i, age);
             }
             let f = &mut self.followers[i];
+            f.message_age = age;
             let slot = f.slot.unwrap_or([0.0; 3]);
             let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
             let z2 = f.eso.x2_hat - x2_p;
@@ -98,6 +99,7 @@ impl Simulation {
             f.triggered = [false; 6];
             f.z1 = None;
             f.diag = None;
+            f.message_age = None;
             if lost == LostBehaviour::Drift {
                 f.tau_cmd = Vector6::zeros();
             }

@@ -41,6 +41,9 @@ CSV_COLUMNS: dict[str, list[str]] = {
     "faulted": ["faulted"],
     "slot": ["slot_n", "slot_e", "slot_d"],
     "saturated": [f"sat_{k}" for k in range(1, 7)],
+    # Over the acoustic channel, the age of the parent message the command used, s; NaN on
+    # the ideal channel and out of formation.
+    "message_age_s": ["message_age_s"],
 }
 
 
