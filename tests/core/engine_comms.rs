@@ -6,10 +6,11 @@
 //! values are refused naming the field.
 
 use auvswarm::core::comms::{DropReason, physics};
-use auvswarm::core::error::SimError;
 use auvswarm::core::scenario::{self, Event, Scenario, ScheduledEvent};
 use auvswarm::core::sim::{ReconfigurationCause, Simulation, Summary};
 use serde_json::json;
+
+use crate::summary_honest::field_of;
 
 fn with_comms(mut s: Scenario, comms: serde_json::Value) -> Scenario {
     s.comms = serde_json::from_value(comms).expect("comms decodes");
@@ -43,13 +44,6 @@ fn final_error(summary: &Summary) -> f64 {
         .filter_map(|f| f.max_abs_error_last_10s)
         .flat_map(|e| e[..3].to_vec())
         .fold(0.0, |m: f64, x| m.max(x.abs()))
-}
-
-fn field_of(e: SimError) -> String {
-    match e {
-        SimError::Invalid { field, .. } => field,
-        other => panic!("expected an invalid-input error, got {other}"),
-    }
 }
 
 #[test]

@@ -8,7 +8,8 @@ use auvswarm::core::error::SimError;
 use auvswarm::core::scenario::{self, Event, ScheduledEvent};
 use auvswarm::core::sim::{Simulation, Summary, VehicleState};
 
-fn field_of(e: SimError) -> String {
+/// The field an invalid-input error names (shared by the core tests that check refusals).
+pub(crate) fn field_of(e: SimError) -> String {
     match e {
         SimError::Invalid { field, .. } => field,
         other => panic!("expected an invalid-input error, got {other}"),

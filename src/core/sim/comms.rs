@@ -9,7 +9,7 @@
 //! rebuild they cause), control, then the sends of the nodes due at `t` (carrying the
 //! acceleration estimate control has just computed).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use serde::{Deserialize, Serialize};
 
@@ -182,7 +182,14 @@ pub(super) struct Comms {
     /// made room.
     packets: VecDeque<PacketRecord>,
     packets_dropped: u64,
-    /// Reused per sample, so a sample does not allocate.
+    /// Node index of each node id.
+    node_of: BTreeMap<u32, usize>,
+    /// Reused per sample, so a sample does not allocate: every node's message now, whether
+    /// its modem is on, and its position, by node index; the positions and addressees of
+    /// the nodes whose modems are on.
+    messages: Vec<StateMessage>,
+    modem_on: Vec<bool>,
+    node_positions: Vec<[f64; 3]>,
     positions: Vec<(u32, [f64; 3])>,
     addressees: Vec<u32>,
 }
@@ -236,7 +243,9 @@ impl Comms {
                 (period, offsets)
             }
         };
+        let node_of = ids.iter().enumerate().map(|(j, &id)| (id, j)).collect();
         Ok(Some(Comms {
+            node_of,
             packet_bytes: channel.packet_bytes(),
             channel,
             protocol,
@@ -250,6 +259,9 @@ impl Comms {
             link_restores: 0,
             packets: VecDeque::new(),
             packets_dropped: 0,
+            messages: Vec::with_capacity(n),
+            modem_on: Vec::with_capacity(n),
+            node_positions: Vec::with_capacity(n),
             positions: Vec::with_capacity(n),
             addressees: Vec::with_capacity(n),
         }))
@@ -294,9 +306,8 @@ impl Comms {
     }
 
     /// Takes every reception that ended by `t` into the receivers' views.
-    fn receive(&mut self, t: f64, modem_on: &[bool]) {
+    fn receive(&mut self, t: f64) {
         let n = self.n();
-        let index = |ids: &[u32], id: u32| ids.iter().position(|&x| x == id);
         for d in self.channel.deliveries_until(t) {
             if self.packets.len() == PACKET_LOG_CAP {
                 self.packets.pop_front();
@@ -310,11 +321,12 @@ impl Comms {
                 distance_m: d.distance_m.unwrap_or(0.0),
                 lost: d.lost,
             });
-            let (Some(from), Some(to)) = (index(&self.ids, d.from), index(&self.ids, d.to)) else {
+            let (Some(&from), Some(&to)) = (self.node_of.get(&d.from), self.node_of.get(&d.to))
+            else {
                 continue;
             };
             // A modem switched off while the packet was in flight hears nothing.
-            if d.lost.is_some() || !modem_on[to] {
+            if d.lost.is_some() || !self.modem_on[to] {
                 continue;
             }
             let v = &mut self.views[to * n + from];
@@ -359,33 +371,46 @@ impl Comms {
         }
     }
 
-    /// Broadcasts the message of every node due at sample `k`; `messages[j]` is node `j`'s
-    /// state now and `positions` every node with its modem on.
-    fn transmit(
-        &mut self,
-        k: u64,
-        t: f64,
-        messages: &mut [StateMessage],
-        modem_on: &[bool],
-        positions: &[[f64; 3]],
-    ) -> Result<(), SimError> {
+    /// Takes every node's state at `t` into the per-sample buffers: the leader's reference
+    /// `(η_d, η̇_d, η̈_d)`, then each follower's message, modem and position.
+    fn take_nodes(&mut self, t: f64, leader: (Vector6, Vector6, Vector6), followers: &[Follower]) {
+        let (eta_d, eta_d_dot, eta_d_ddot) = leader;
+        self.messages.clear();
+        self.messages
+            .push(leader_message(t, eta_d, eta_d_dot, eta_d_ddot));
+        self.messages
+            .extend(followers.iter().map(|f| follower_message(f, t)));
+        self.modem_on.clear();
+        self.modem_on.push(true);
+        self.modem_on.extend(followers.iter().map(|f| f.comm));
+        self.node_positions.clear();
+        self.node_positions.push([eta_d[0], eta_d[1], eta_d[2]]);
+        self.node_positions.extend(
+            followers
+                .iter()
+                .map(|f| [f.state.eta[0], f.state.eta[1], f.state.eta[2]]),
+        );
+    }
+
+    /// Broadcasts the message of every node due at sample `k`, from the buffers
+    /// [`Comms::take_nodes`] filled.
+    fn transmit(&mut self, k: u64, t: f64) -> Result<(), SimError> {
         self.positions.clear();
         for j in 0..self.n() {
-            if modem_on[j] {
-                self.positions.push((self.ids[j], positions[j]));
+            if self.modem_on[j] {
+                self.positions.push((self.ids[j], self.node_positions[j]));
             }
         }
         for j in 0..self.n() {
-            if !modem_on[j] || !self.due(j, k, t, &messages[j]) {
+            if !self.modem_on[j] || !self.due(j, k, t, &self.messages[j]) {
                 continue;
             }
             let seq = self.last_sent[j].seq + 1;
             let m = StateMessage {
                 seq,
                 sent_at: t,
-                ..messages[j]
+                ..self.messages[j]
             };
-            messages[j] = m;
             self.addressees.clear();
             let from = self.ids[j];
             self.addressees.extend(
@@ -435,28 +460,17 @@ impl Comms {
 }
 
 impl Simulation {
-    /// The message every node would send now: the leader's reference, each follower's
-    /// measured pose, rate estimate, acceleration estimate and slot.
-    fn current_messages(&self, t: f64) -> Vec<StateMessage> {
-        let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(t);
-        std::iter::once(StateMessage {
-            seq: 0,
-            sent_at: t,
-            eta: eta_d,
-            eta_dot: eta_d_dot,
-            accel: eta_d_ddot,
-            slot: [0.0; 3],
-        })
-        .chain(self.followers.iter().map(|f| follower_message(f, t)))
-        .collect()
-    }
-
     /// The acoustic channel set up at t = 0 (`None` on the ideal channel).
     pub(super) fn start_comms(&mut self) -> Result<(), SimError> {
-        let initial: Vec<(u32, StateMessage)> = std::iter::once(LEADER)
-            .chain(self.followers.iter().map(|f| f.id))
-            .zip(self.current_messages(0.0))
-            .collect();
+        let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(0.0);
+        let initial: Vec<(u32, StateMessage)> =
+            std::iter::once((LEADER, leader_message(0.0, eta_d, eta_d_dot, eta_d_ddot)))
+                .chain(
+                    self.followers
+                        .iter()
+                        .map(|f| (f.id, follower_message(f, 0.0))),
+                )
+                .collect();
         self.comms =
             Comms::new(&self.scenario.comms, self.scenario.seed, self.ts, &initial)?.map(Box::new);
         Ok(())
@@ -472,11 +486,13 @@ impl Simulation {
     /// the links still up (`link_timeout`), and a follower out of the tree that can be reached
     /// again rebuilds it with that follower (`link_restored`).
     pub(super) fn receive_and_check_links(&mut self, t: f64, k: u64) -> Result<(), SimError> {
-        let modems = self.modems();
-        let Some(c) = self.comms.as_mut() else {
+        let Some(c) = self.comms.as_deref_mut() else {
             return Ok(());
         };
-        c.receive(t, &modems);
+        c.modem_on.clear();
+        c.modem_on.push(true);
+        c.modem_on.extend(self.followers.iter().map(|f| f.comm));
+        c.receive(t);
         let c = self.comms.as_deref().expect("checked above");
         // Every tree link, a silent member's (its modem off) included: its parent stops
         // hearing it.
@@ -519,21 +535,11 @@ impl Simulation {
 
     /// Sends the state message of every node due at sample `k`.
     pub(super) fn transmit(&mut self, k: u64, t: f64) -> Result<(), SimError> {
-        if self.comms.is_none() {
+        let Some(c) = self.comms.as_deref_mut() else {
             return Ok(());
-        }
-        let mut messages = self.current_messages(t);
-        let modems = self.modems();
-        let (eta_d, _, _) = self.leader.evaluate(t);
-        let positions: Vec<[f64; 3]> = std::iter::once([eta_d[0], eta_d[1], eta_d[2]])
-            .chain(
-                self.followers
-                    .iter()
-                    .map(|f| [f.state.eta[0], f.state.eta[1], f.state.eta[2]]),
-            )
-            .collect();
-        let c = self.comms.as_mut().expect("checked above");
-        c.transmit(k, t, &mut messages, &modems, &positions)
+        };
+        c.take_nodes(t, self.leader.evaluate(t), &self.followers);
+        c.transmit(k, t)
     }
 
     /// What follower `i` holds of its parent at `t` over the channel: `(η, η̇, η̈, slot)`
@@ -735,6 +741,19 @@ impl Simulation {
     }
 }
 
+/// The leader's message: the formation's reference at `t`.
+fn leader_message(t: f64, eta: Vector6, eta_dot: Vector6, accel: Vector6) -> StateMessage {
+    StateMessage {
+        seq: 0,
+        sent_at: t,
+        eta,
+        eta_dot,
+        accel,
+        slot: [0.0; 3],
+    }
+}
+
+/// A follower's message: its measured pose, rate estimate, acceleration estimate and slot.
 fn follower_message(f: &Follower, t: f64) -> StateMessage {
     StateMessage {
         seq: 0,
