@@ -269,7 +269,8 @@ impl EsoParams {
     /// [`Self::derivative`] with the model term `F + G sat(τ)` given whole (the multirate
     /// scheme holds it over an observer step) and the fractional powers from `powers`
     /// (machine-independent, six channels in one call; `docs/integration.md`).
-    #[inline]
+    // Inlined so that the integration's AVX2 copy has its own (`sim::stepping`).
+    #[inline(always)]
     pub fn derivative_fixed(
         &self,
         powers: &EsoPowers,

@@ -55,7 +55,7 @@ impl FixedPow {
     }
 
     /// `[m_i^a]` for eight finite positive bases, bit for bit [`FixedPow::pow`] of each.
-    #[inline]
+    #[inline(always)]
     pub fn pow8(&self, m: &[f64; 8]) -> [f64; 8] {
         let (mut out, all_ok) = self.lanes_dispatched(m);
         if !all_ok {

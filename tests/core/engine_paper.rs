@@ -36,6 +36,13 @@ pub(crate) fn paper_ftitsmc() -> &'static Run {
     })
 }
 
+/// The paper run under a multirate scheme (`--integration` name), for the golden hashes.
+pub(crate) fn paper_with(integration: &str) -> Run {
+    let mut s = scenario::paper();
+    s.integration = auvswarm::cli::run::integration_by_name(integration).expect("a known scheme");
+    run(s)
+}
+
 fn rho_inf() -> f64 {
     0.1
 }

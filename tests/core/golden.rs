@@ -1,6 +1,7 @@
-//! Stored golden hashes of the paper run (PPFNTSMC and FTITSMC, seed 1): any change in the
-//! numbers the engine produces, or in the summary it reports, shows here even when every
-//! tolerance-based acceptance test still passes.
+//! Stored golden hashes of the paper run (PPFNTSMC and FTITSMC, seed 1, and PPFNTSMC under
+//! both multirate schemes): any change in the numbers the engine produces, or in the summary it
+//! reports, shows here even when every tolerance-based acceptance test still passes (a speed-up
+//! of the engine keeps them all).
 //!
 //! The trajectory hash covers every telemetry row's numbers bit for bit; the summary hash covers
 //! `summary.json` as serialised (wall time left out). When a change of results is intended,
@@ -15,7 +16,7 @@ use std::path::PathBuf;
 
 use sha2::{Digest, Sha256};
 
-use super::engine_paper::{Run, paper, paper_ftitsmc};
+use super::engine_paper::{Run, paper, paper_ftitsmc, paper_with};
 
 fn golden_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden/paper.json")
@@ -78,6 +79,11 @@ fn measured() -> BTreeMap<String, String> {
     for (name, run) in [("ppfntsmc", paper()), ("ftitsmc", paper_ftitsmc())] {
         m.insert(format!("{name}.trajectory"), trajectory_hash(run));
         m.insert(format!("{name}.summary"), summary_hash(run));
+    }
+    for scheme in ["multirate", "multirate-rk3"] {
+        let run = paper_with(scheme);
+        m.insert(format!("{scheme}.trajectory"), trajectory_hash(&run));
+        m.insert(format!("{scheme}.summary"), summary_hash(&run));
     }
     m
 }

@@ -22,6 +22,7 @@ use crate::core::observer::{EsoParams, EsoState};
 use crate::core::rng::SimRng;
 use crate::core::scenario::{Event, LeaderReference, Scenario, Warning};
 use crate::core::vehicle::current::Current;
+use crate::core::vehicle::kinematics::Pose;
 use crate::core::vehicle::params::VehicleModel;
 use crate::core::vehicle::{Plant, PlantState};
 
@@ -51,6 +52,9 @@ struct Follower {
     plant: Plant,
     nominal: VehicleModel,
     state: PlantState,
+    /// The trigonometry of `state.eta` at the sample being run, computed once by the control
+    /// stage and used by the statistics and the integration.
+    pose: Pose,
     eso: EsoState,
     eso_t0: f64,
     controller: Box<dyn Controller>,

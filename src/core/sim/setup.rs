@@ -17,7 +17,7 @@ use crate::core::rng;
 use crate::core::scenario::{Scenario, Warning};
 use crate::core::vehicle::actuator::Actuators;
 use crate::core::vehicle::current::Current;
-use crate::core::vehicle::kinematics::jacobian;
+use crate::core::vehicle::kinematics::{Pose, jacobian};
 use crate::core::vehicle::params::VehicleModel;
 use crate::core::vehicle::{Plant, PlantState};
 
@@ -75,6 +75,7 @@ impl Simulation {
                     external: scenario.external_force.clone(),
                 },
                 nominal,
+                pose: Pose::new(&state.eta)?,
                 state,
                 eso,
                 eso_t0: 0.0,

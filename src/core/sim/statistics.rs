@@ -4,12 +4,12 @@
 
 use super::{
     Failure, Follower, FollowerSummary, ObserverRms, Outcome, PhaseSummary, Sampled, SimStatus,
-    Simulation, Summary, UnsettledReason, VehicleState, arr6, follower_error,
+    Simulation, Summary, UnsettledReason, VehicleState, arr6,
 };
 use crate::core::control::ControlDiagnostics;
 use crate::core::math::{Vector3, Vector6};
-use crate::core::vehicle::kinematics::jacobian;
-use crate::core::vehicle::lumped_disturbance;
+use crate::core::vehicle::kinematics::block_diag;
+use crate::core::vehicle::lumped_disturbance_pose;
 
 /// What the summary accumulates for one follower.
 #[derive(Debug, Clone, Default)]
@@ -108,16 +108,16 @@ impl Simulation {
         for f in &mut self.followers {
             f.tau_act = f.plant.actuator_output(&f.tau_sat, t);
             let d = f.plant.external_force(t);
-            let dl_true = lumped_disturbance(
+            let dl_true = lumped_disturbance_pose(
                 &f.plant.model,
                 &f.nominal,
+                &f.pose,
                 &f.state,
                 &f.tau_sat,
                 &f.tau_act,
                 vc,
                 &d,
-            )
-            .map_err(|e| follower_error(f.id, e))?;
+            );
             f.sampled = Sampled {
                 eta: arr6(&f.state.eta),
                 v: arr6(&f.state.v),
@@ -176,7 +176,7 @@ impl Simulation {
                     }
                 }
             }
-            let x2_true = jacobian(&f.state.eta).map_err(|e| follower_error(f.id, e))? * f.state.v;
+            let x2_true = block_diag(&f.pose.r, &f.pose.t) * f.state.v;
             if t >= settle {
                 let st = &mut f.stats;
                 st.obs_n += 1;

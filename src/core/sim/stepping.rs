@@ -61,17 +61,12 @@ impl Simulation {
             }
             let f = &mut self.followers[i];
             f.message_age = age;
+            f.pose = Pose::new(&f.state.eta).map_err(|e| follower_error(f.id, e))?;
             let slot = f.slot.unwrap_or([0.0; 3]);
             let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
             let z2 = f.eso.x2_hat - x2_p;
-            let f_hat = f
-                .nominal
-                .earth_f(&f.state.eta, &f.eso.x2_hat)
-                .map_err(|e| follower_error(f.id, e))?;
-            let g = f
-                .nominal
-                .earth_g(&f.state.eta)
-                .map_err(|e| follower_error(f.id, e))?;
+            let f_hat = f.nominal.earth_f_pose(&f.pose, &f.eso.x2_hat);
+            let g = f.nominal.earth_g_pose(&f.pose);
             let signals = FollowerSignals {
                 t,
                 z1,
@@ -96,6 +91,7 @@ impl Simulation {
         }
         let lost = self.scenario.reconfiguration.lost_behaviour;
         for f in self.followers.iter_mut().filter(|f| !f.active()) {
+            f.pose = Pose::new(&f.state.eta).map_err(|e| follower_error(f.id, e))?;
             f.triggered = [false; 6];
             f.z1 = None;
             f.diag = None;
@@ -152,15 +148,68 @@ impl Simulation {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let (h, eso_params) = (self.h, &self.eso_params);
-        match &self.multirate {
-            Some(grid) => each_follower(&mut self.followers, |f| {
-                grid.integrate(f, t, eso_params, &vc)
-            }),
-            None => each_follower(&mut self.followers, |f| {
-                integrate_follower(f, t, h, n_sub, eso_params, &vc)
-            }),
-        }
+        let (multirate, wide) = (self.multirate.as_ref(), wide_vectors());
+        each_follower(&mut self.followers, |f| {
+            integrate_one(multirate, wide, f, t, h, n_sub, eso_params, &vc)
+        })
     }
+}
+
+/// One follower over the sample under its scheme, by the AVX2 copy of the integration when
+/// `wide` (the CPU has it), else by the SSE2 copy.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn integrate_one(
+    multirate: Option<&Multirate>,
+    wide: bool,
+    f: &mut Follower,
+    t: f64,
+    h: f64,
+    n_sub: u32,
+    eso_params: &EsoParams,
+    vc: &Vector3,
+) -> Result<(), Failure> {
+    #[cfg(target_arch = "x86_64")]
+    if wide {
+        // SAFETY: `wide` is only true when the CPU has AVX2 (`wide_vectors`).
+        return unsafe {
+            match multirate {
+                Some(grid) => grid.integrate_avx2(f, t, eso_params, vc),
+                None => integrate_follower_avx2(f, t, h, n_sub, eso_params, vc),
+            }
+        };
+    }
+    let _ = wide;
+    match multirate {
+        Some(grid) => grid.integrate(f, t, eso_params, vc),
+        None => integrate_follower(f, t, h, n_sub, eso_params, vc),
+    }
+}
+
+/// True when the integration may run its AVX2 copy: the same additions, multiplications and
+/// divisions four lanes wide instead of two (Rust never contracts them into fused
+/// multiply-adds, so the bits are those of the SSE2 copy; a test below compares them).
+fn wide_vectors() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
+/// [`integrate_follower`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn integrate_follower_avx2(
+    f: &mut Follower,
+    t: f64,
+    h: f64,
+    n_sub: u32,
+    eso_params: &EsoParams,
+    vc: &Vector3,
+) -> Result<(), Failure> {
+    integrate_follower(f, t, h, n_sub, eso_params, vc)
 }
 
 /// `step` on every follower over one sample, shared among threads from [`PARALLEL_FOLLOWERS`]
@@ -306,6 +355,19 @@ impl Multirate {
         }
     }
 
+    /// [`Multirate::integrate`] compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn integrate_avx2(
+        &self,
+        f: &mut Follower,
+        t: f64,
+        eso_params: &EsoParams,
+        vc: &Vector3,
+    ) -> Result<(), Failure> {
+        self.integrate(f, t, eso_params, vc)
+    }
+
     /// One follower's plant and observer over [t, t + Ts).
     #[inline(always)]
     fn integrate(
@@ -321,35 +383,43 @@ impl Multirate {
         let mut eso = f.eso;
         let id = f.id;
         let err = |e: SimError| follower_error(id, e);
-        let mut pose0 = Pose::new(&x.eta).map_err(err)?;
+        let mut pose0 = f.pose;
         for p in 0..self.plant_steps {
             let tp = t + p as f64 * self.big_h;
             let x0 = x;
             // Every pose of the step from the step's first one by angle addition (no libm
             // call; a fresh one when an angle moved more than the series takes).
-            let near = |eta: &Vector6| -> Result<Pose, Failure> {
-                let att = pose0
-                    .attitude
-                    .advanced(&x0.eta, eta)
-                    .unwrap_or_else(|| Attitude::new(eta));
-                Pose::of(att).map_err(err)
-            };
             let hh = 0.5 * self.big_h;
             let k1 = plant.derivative_at(tp, &pose0, &x0, &tau_sat, vc);
             let y = x0 + k1 * hh;
-            let k2 = plant.derivative_at(tp + hh, &near(&y.eta)?, &y, &tau_sat, vc);
+            let k2 = plant.derivative_at(
+                tp + hh,
+                &pose_near(&pose0, &x0.eta, &y.eta).map_err(err)?,
+                &y,
+                &tau_sat,
+                vc,
+            );
             let y = x0 + k2 * hh;
-            let k3 = plant.derivative_at(tp + hh, &near(&y.eta)?, &y, &tau_sat, vc);
+            let k3 = plant.derivative_at(
+                tp + hh,
+                &pose_near(&pose0, &x0.eta, &y.eta).map_err(err)?,
+                &y,
+                &tau_sat,
+                vc,
+            );
             let y = x0 + k3 * self.big_h;
-            let k4 = plant.derivative_at(tp + self.big_h, &near(&y.eta)?, &y, &tau_sat, vc);
+            let k4 = plant.derivative_at(
+                tp + self.big_h,
+                &pose_near(&pose0, &x0.eta, &y.eta).map_err(err)?,
+                &y,
+                &tau_sat,
+                vc,
+            );
             x = x0 + (k1 + (k2 + k3) * 2.0 + k4) * (self.big_h / 6.0);
-            let pose1 = near(&x.eta)?;
+            let pose1 = pose_near(&pose0, &x0.eta, &x.eta).map_err(err)?;
             let eta_dot0 = k1.eta;
             let eta_dot1 = eta_rate(&pose1, &x.v);
-            let at = |k: usize| -> Vector6 {
-                let w = &self.weights[k];
-                x0.eta * w[0] + eta_dot0 * w[1] + x.eta * w[2] + eta_dot1 * w[3]
-            };
+            let at = |k: usize| hermite(&self.weights[k], &x0.eta, &eta_dot0, &x.eta, &eta_dot1);
             for j in 0..self.m {
                 let tj = t + (p * self.m + j) as f64 * self.h;
                 let k0 = 2 * j as usize;
@@ -357,7 +427,7 @@ impl Multirate {
                     (x0.eta, pose0)
                 } else {
                     let e = at(k0);
-                    (e, near(&e)?)
+                    (e, pose_near(&pose0, &x0.eta, &e).map_err(err)?)
                 };
                 let (f_hat, g_tau) =
                     nominal.earth_f_and_g_tau(&pose_start, &eso.x2_hat, &m_inv_tau);
@@ -411,10 +481,94 @@ impl Multirate {
     }
 }
 
+/// The pose of `eta` from `base`'s pose by angle addition, or afresh when an angle moved more
+/// than the series takes.
+#[inline(always)]
+fn pose_near(base_pose: &Pose, base: &Vector6, eta: &Vector6) -> Result<Pose, SimError> {
+    let att = base_pose
+        .attitude
+        .advanced(base, eta)
+        .unwrap_or_else(|| Attitude::new(eta));
+    Pose::of(att)
+}
+
+/// The cubic Hermite interpolant of a plant step at weights `w` (`Multirate::weights`).
+#[inline(always)]
+fn hermite(
+    w: &[f64; 4],
+    eta0: &Vector6,
+    rate0: &Vector6,
+    eta1: &Vector6,
+    rate1: &Vector6,
+) -> Vector6 {
+    eta0 * w[0] + rate0 * w[1] + eta1 * w[2] + rate1 * w[3]
+}
+
 /// `η̇ = J(η) v = [R v_lin; T ω]` at a computed pose.
-#[inline]
+#[inline(always)]
 fn eta_rate(pose: &Pose, v: &Vector6) -> Vector6 {
     let lin = pose.r * Vector3::new(v[0], v[1], v[2]);
     let ang = pose.t * Vector3::new(v[3], v[4], v[5]);
     Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::core::scenario;
+
+    /// Both copies of the integration give the same bits, under every scheme, on the paper's
+    /// followers forming up and across the observer's switching time (1 s).
+    #[test]
+    fn the_avx2_copy_gives_the_sse2_bits() {
+        if !wide_vectors() {
+            return;
+        }
+        let schemes = [
+            IntegrationParams::default(),
+            IntegrationParams {
+                scheme: IntegrationScheme::Multirate,
+                ..IntegrationParams::default()
+            },
+            IntegrationParams {
+                scheme: IntegrationScheme::Multirate,
+                observer_method: ObserverMethod::Rk3,
+                ..IntegrationParams::default()
+            },
+        ];
+        for integration in schemes {
+            let mut s = scenario::paper();
+            s.duration_s = 2.5;
+            s.integration = integration;
+            let mut sim = Simulation::new(s, None).expect("the paper scenario validates");
+            let vc = Vector3::new(0.3, -0.2, 0.05);
+            let mut compared = 0;
+            while !sim.is_done() {
+                let t = sim.time();
+                let (h, n_sub, eso) = (sim.h, sim.scenario.n_sub, sim.eso_params.clone());
+                let grid = sim.multirate.as_ref();
+                for f in sim.followers.iter_mut() {
+                    let (x, e) = (f.state, f.eso);
+                    assert!(integrate_one(grid, false, f, t, h, n_sub, &eso, &vc).is_ok());
+                    let narrow = (f.state, f.eso);
+                    (f.state, f.eso) = (x, e);
+                    assert!(integrate_one(grid, true, f, t, h, n_sub, &eso, &vc).is_ok());
+                    let bits = |v: &Vector6| v.map(f64::to_bits);
+                    for (a, b) in [
+                        (narrow.0.eta, f.state.eta),
+                        (narrow.0.v, f.state.v),
+                        (narrow.1.x1_hat, f.eso.x1_hat),
+                        (narrow.1.x2_hat, f.eso.x2_hat),
+                        (narrow.1.dl_hat, f.eso.dl_hat),
+                    ] {
+                        assert_eq!(bits(&a), bits(&b), "t = {t}");
+                    }
+                    (f.state, f.eso) = (x, e);
+                    compared += 1;
+                }
+                sim.step();
+            }
+            assert_eq!(compared, 5 * 250);
+        }
+    }
 }

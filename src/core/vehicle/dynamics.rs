@@ -194,7 +194,7 @@ impl VehicleModel {
     }
 
     /// [`Self::body_acceleration`] with the attitude trigonometry and `R` already computed.
-    #[inline]
+    #[inline(always)]
     pub fn body_acceleration_at(
         &self,
         a: &Attitude,
@@ -235,7 +235,7 @@ impl VehicleModel {
     }
 
     /// [`VehicleModel::state_derivative`] at a pose already computed from `x.eta`.
-    #[inline]
+    #[inline(always)]
     pub fn state_derivative_at(
         &self,
         pose: &Pose,

@@ -15,14 +15,20 @@ impl VehicleModel {
     /// rad/s², NED; C = C_RB + C_A and D are evaluated at `v = J⁻¹ x2` with no current.
     /// Call it on the nominal model. `Err(Singular)` when |cos θ| < 1e-9.
     pub fn earth_f(&self, x1: &Vector6, x2: &Vector6) -> Result<Vector6, SimError> {
-        let a = Attitude::new(x1);
-        a.check()?;
-        Ok(self.earth_f_at(&a, &a.rotation(), &a.transform_unchecked(), x2))
+        Ok(self.earth_f_pose(&Pose::new(x1)?, x2))
+    }
+
+    /// [`VehicleModel::earth_f`] at a computed pose (the sample's pose is shared by control,
+    /// statistics and integration: one set of trigonometry per follower and sample).
+    #[inline]
+    pub fn earth_f_pose(&self, pose: &Pose, x2: &Vector6) -> Vector6 {
+        self.earth_f_at(&pose.attitude, &pose.r, &pose.t, x2)
     }
 
     /// `F(x1, x2)` and `G(x1) sat(τ)` together at the pose of `x1`, given `M⁻¹ sat(τ)` (constant
     /// over a sample): two 3×3 products instead of forming the 6×6 `G`. The observer's
     /// right-hand side needs exactly this pair at every RK4 stage.
+    #[inline(always)]
     pub fn earth_f_and_g_tau(
         &self,
         pose: &Pose,
@@ -36,6 +42,8 @@ impl VehicleModel {
     }
 
     /// `F` of [`VehicleModel::earth_f`] from a checked attitude, `R` and `T`.
+    // Inlined so that the integration's AVX2 copy has its own (`sim::stepping`).
+    #[inline(always)]
     fn earth_f_at(&self, a: &Attitude, r: &Matrix3, t: &Matrix3, x2: &Vector6) -> Vector6 {
         let v_lin = r.tr_mul(&Vector3::new(x2[0], x2[1], x2[2]));
         let omega = a.transform_inv() * Vector3::new(x2[3], x2[4], x2[5]);
@@ -60,13 +68,13 @@ impl VehicleModel {
     /// `G(x1) = J(x1) M⁻¹` (MODEL §2): maps a body-frame τ to an earth-frame acceleration.
     /// Call it on the nominal model. `Err(Singular)` when |cos θ| < 1e-9.
     pub fn earth_g(&self, x1: &Vector6) -> Result<Matrix6, SimError> {
-        let a = Attitude::new(x1);
-        a.check()?;
-        Ok(j_times(
-            &a.rotation(),
-            &a.transform_unchecked(),
-            self.mass_inv(),
-        ))
+        Ok(self.earth_g_pose(&Pose::new(x1)?))
+    }
+
+    /// [`VehicleModel::earth_g`] at a computed pose.
+    #[inline]
+    pub fn earth_g_pose(&self, pose: &Pose) -> Matrix6 {
+        j_times(&pose.r, &pose.t, self.mass_inv())
     }
 
     /// The true earth-frame acceleration `ẋ2 = J̇ v + J v̇` of this (true) model, m/s² and rad/s²,
@@ -78,18 +86,27 @@ impl VehicleModel {
         vc_ned: &Vector3,
         d: &Vector6,
     ) -> Result<Vector6, SimError> {
-        let a = Attitude::new(&x.eta);
-        a.check()?;
-        let r = a.rotation();
-        let t = a.transform_unchecked();
+        Ok(self.earth_acceleration_pose(&Pose::new(&x.eta)?, x, tau_act, vc_ned, d))
+    }
+
+    /// [`VehicleModel::earth_acceleration`] at the computed pose of `x.eta`.
+    pub fn earth_acceleration_pose(
+        &self,
+        pose: &Pose,
+        x: &PlantState,
+        tau_act: &Vector6,
+        vc_ned: &Vector3,
+        d: &Vector6,
+    ) -> Vector6 {
+        let (a, r, t) = (&pose.attitude, &pose.r, &pose.t);
         let v_lin = Vector3::new(x.v[0], x.v[1], x.v[2]);
         let omega = Vector3::new(x.v[3], x.v[4], x.v[5]);
         let theta_dot = t * omega;
-        let v_dot = self.body_acceleration_at(&a, &r, &x.v, tau_act, vc_ned, d);
+        let v_dot = self.body_acceleration_at(a, r, &x.v, tau_act, vc_ned, d);
         let lin = r * (omega.cross(&v_lin) + Vector3::new(v_dot[0], v_dot[1], v_dot[2]));
         let ang = a.transform_dot_unchecked(theta_dot.x, theta_dot.y) * omega
             + t * Vector3::new(v_dot[3], v_dot[4], v_dot[5]);
-        Ok(Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+        Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)
     }
 }
 
@@ -115,14 +132,29 @@ pub fn lumped_disturbance(
     vc_ned: &Vector3,
     d: &Vector6,
 ) -> Result<Vector6, SimError> {
-    let x2_dot = truth.earth_acceleration(x, tau_act, vc_ned, d)?;
-    let a = Attitude::new(&x.eta);
-    let r = a.rotation();
-    let t = a.transform_unchecked();
-    let lin = r * Vector3::new(x.v[0], x.v[1], x.v[2]);
-    let ang = t * Vector3::new(x.v[3], x.v[4], x.v[5]);
+    let pose = Pose::new(&x.eta)?;
+    Ok(lumped_disturbance_pose(
+        truth, nominal, &pose, x, tau_sat, tau_act, vc_ned, d,
+    ))
+}
+
+/// [`lumped_disturbance`] at the computed pose of `x.eta`.
+#[allow(clippy::too_many_arguments)]
+pub fn lumped_disturbance_pose(
+    truth: &VehicleModel,
+    nominal: &VehicleModel,
+    pose: &Pose,
+    x: &PlantState,
+    tau_sat: &Vector6,
+    tau_act: &Vector6,
+    vc_ned: &Vector3,
+    d: &Vector6,
+) -> Vector6 {
+    let x2_dot = truth.earth_acceleration_pose(pose, x, tau_act, vc_ned, d);
+    let lin = pose.r * Vector3::new(x.v[0], x.v[1], x.v[2]);
+    let ang = pose.t * Vector3::new(x.v[3], x.v[4], x.v[5]);
     let x2 = Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z);
-    let f = nominal.earth_f(&x.eta, &x2)?;
-    let g = nominal.earth_g(&x.eta)?;
-    Ok(x2_dot - f - g * tau_sat)
+    let f = nominal.earth_f_pose(pose, &x2);
+    let g = nominal.earth_g_pose(pose);
+    x2_dot - f - g * tau_sat
 }

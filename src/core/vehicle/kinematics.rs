@@ -57,7 +57,7 @@ impl Attitude {
     /// formulas, `sin(a + δ) = sin a cos δ + cos a sin δ`, with sin δ and cos δ by their Taylor
     /// series: no libm call, within a few ulp of [`Attitude::new`]. `None` when an angle moved
     /// by more than [`ANGLE_STEP_MAX`] rad or is not finite (the caller computes it afresh).
-    #[inline]
+    #[inline(always)]
     pub fn advanced(&self, base: &Vector6, eta: &Vector6) -> Option<Self> {
         let d = [eta[3] - base[3], eta[4] - base[4], eta[5] - base[5]];
         if !d.iter().all(|x| x.abs() <= ANGLE_STEP_MAX) {

@@ -21,7 +21,7 @@ pub mod params;
 pub use actuator::{ActuatorFault, Actuators};
 pub use current::{Current, CurrentDiscretisation, CurrentParams, ExternalForce};
 pub use dynamics::VehicleModel;
-pub use earth::lumped_disturbance;
+pub use earth::{lumped_disturbance, lumped_disturbance_pose};
 pub use params::VehicleParams;
 
 /// The 12-state of one vehicle: pose η in NED and velocity v in the body frame.
@@ -151,7 +151,7 @@ impl Plant {
 
     /// [`Self::derivative`] at a pose already computed from `x.eta` (the engine shares one per
     /// RK4 stage between plant and observer).
-    #[inline]
+    #[inline(always)]
     pub fn derivative_at(
         &self,
         t: f64,
