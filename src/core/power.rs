@@ -70,7 +70,7 @@ impl FixedPow {
     fn lanes_dispatched(&self, m: &[f64; 8]) -> ([f64; 8], bool) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if crate::core::wide::available() {
                 // SAFETY: the CPU has AVX2 (checked just above).
                 return unsafe { self.lanes_avx2(m) };
             }

@@ -19,6 +19,7 @@ use super::{
 };
 use crate::core::error::SimError;
 use crate::core::math::{Vector6, sig, sig6};
+use crate::core::wide;
 use serde::{Deserialize, Serialize};
 
 /// Gains of FTITSMC (paper sec. 4.2).
@@ -131,8 +132,17 @@ impl Ftitsmc {
     }
 }
 
-impl Controller for Ftitsmc {
-    fn compute(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+impl Ftitsmc {
+    /// [`Controller::compute`] compiled for AVX2 (`core::wide`): the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn compute_avx2(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+        self.compute_now(sg, ts)
+    }
+
+    /// [`Controller::compute`], inlined into both of its copies.
+    #[inline(always)]
+    fn compute_now(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
         check_signals("ftitsmc", sg)?;
         let p = &self.p;
         let g1 = p.g_of(&sg.z1) * p.k1;
@@ -175,6 +185,17 @@ impl Controller for Ftitsmc {
                 ..ControlDiagnostics::zeros()
             },
         })
+    }
+}
+
+impl Controller for Ftitsmc {
+    fn compute(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+        #[cfg(target_arch = "x86_64")]
+        if wide::available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.compute_avx2(sg, ts) };
+        }
+        self.compute_now(sg, ts)
     }
 
     fn restart(&mut self, t: f64, z1: &Vector6) {

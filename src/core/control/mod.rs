@@ -258,6 +258,7 @@ pub fn spectral_norm(g: &Matrix6, warm: &mut Vector6) -> f64 {
 /// Solves `G x = b1` and `G x = b2` by Gaussian elimination with partial
 /// pivoting on a stack copy (about 4x cheaper than a general LU for 6×6).
 /// `None` when a pivot is zero or non-finite (G singular).
+#[inline(always)]
 pub fn solve6_pair(g: &Matrix6, b1: &Vector6, b2: &Vector6) -> Option<(Vector6, Vector6)> {
     let mut a = [[0.0f64; 8]; 6];
     for (i, row) in a.iter_mut().enumerate() {
@@ -312,7 +313,27 @@ pub(crate) fn finite6(v: &Vector6) -> bool {
 }
 
 /// Rejects non-finite or inadmissible signals with a `Diverged` naming the signal.
+#[inline(always)]
 pub(crate) fn check_signals(who: &str, s: &FollowerSignals) -> Result<(), SimError> {
+    // The common case in one branch: x * 0 is ±0 for every finite x and NaN otherwise.
+    let mut probe = s.t * 0.0;
+    for v in [&s.z1, &s.z2, &s.f, &s.dl_hat, &s.parent_accel] {
+        for x in v.iter() {
+            probe += x * 0.0;
+        }
+    }
+    for x in s.g.iter() {
+        probe += x * 0.0;
+    }
+    if probe == 0.0 && s.a_id.is_finite() && s.a_id > 0.0 {
+        return Ok(());
+    }
+    signal_error(who, s)
+}
+
+/// What [`check_signals`] found wrong, the first signal in its order.
+#[cold]
+fn signal_error(who: &str, s: &FollowerSignals) -> Result<(), SimError> {
     let bad = |what: &str| {
         Err(SimError::Diverged(format!(
             "{who}: input {what} is not finite"

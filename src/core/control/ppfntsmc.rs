@@ -35,6 +35,7 @@ use super::{
 };
 use crate::core::error::SimError;
 use crate::core::math::{Vector6, pow_abs, sign};
+use crate::core::wide;
 use serde::{Deserialize, Serialize};
 
 /// Gains of the PPFNTSMC (paper sec. 4.1; MODEL §5) and its parts.
@@ -189,6 +190,7 @@ pub struct SurfaceTerms {
 }
 
 /// Evaluates the surface and the law for one channel.
+#[inline(always)]
 pub fn surface_law(p: &PpfntsmcParams, eps1: f64, eps2: f64) -> SurfaceTerms {
     let c = p.a2s / (2.0 * p.a2s - 1.0);
     // Powers are shared: |eps1|^(a1s-1) gives sig^a1s(eps1); |iota|^(1/a2s) gives
@@ -261,8 +263,17 @@ impl Ppfntsmc {
     }
 }
 
-impl Controller for Ppfntsmc {
-    fn compute(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+impl Ppfntsmc {
+    /// [`Controller::compute`] compiled for AVX2 (`core::wide`): the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn compute_avx2(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+        self.compute_now(sg, ts)
+    }
+
+    /// [`Controller::compute`], inlined into both of its copies.
+    #[inline(always)]
+    fn compute_now(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
         check_signals("ppfntsmc", sg)?;
         let t = sg.t;
         let mut pv = self.perf.eval(t);
@@ -383,6 +394,17 @@ impl Controller for Ppfntsmc {
                 bound_restarted: violation,
             },
         })
+    }
+}
+
+impl Controller for Ppfntsmc {
+    fn compute(&mut self, sg: &FollowerSignals, ts: f64) -> Result<ControlOutput, SimError> {
+        #[cfg(target_arch = "x86_64")]
+        if wide::available() {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.compute_avx2(sg, ts) };
+        }
+        self.compute_now(sg, ts)
     }
 
     fn restart(&mut self, t: f64, z1: &Vector6) {

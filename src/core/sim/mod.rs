@@ -17,7 +17,7 @@ use std::collections::{BTreeMap, VecDeque};
 use crate::core::control::{ControlDiagnostics, Controller};
 use crate::core::error::SimError;
 use crate::core::formation::Tree;
-use crate::core::math::Vector6;
+use crate::core::math::{Matrix6, Vector6};
 use crate::core::observer::{EsoParams, EsoState};
 use crate::core::rng::SimRng;
 use crate::core::scenario::{Event, LeaderReference, Scenario, Warning};
@@ -55,6 +55,11 @@ struct Follower {
     /// The trigonometry of `state.eta` at the sample being run, computed once by the control
     /// stage and used by the statistics and the integration.
     pose: Pose,
+    /// Why `pose` could not be computed at this sample (the control stage reports it).
+    pose_error: Option<SimError>,
+    /// The nominal `F(x1, x2_hat)` and `G(x1)` at this sample.
+    model_f: Vector6,
+    model_g: Matrix6,
     eso: EsoState,
     eso_t0: f64,
     controller: Box<dyn Controller>,
@@ -82,6 +87,28 @@ struct Follower {
 impl Follower {
     fn active(&self) -> bool {
         self.comm && self.linked && self.slot.is_some()
+    }
+
+    /// [`Follower::prepare_control`] compiled for AVX2 (`core::wide`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn prepare_control_avx2(&mut self) {
+        self.prepare_control()
+    }
+
+    /// The pose of the sample and the nominal model there: what control needs of the
+    /// follower's own state alone.
+    #[inline(always)]
+    fn prepare_control(&mut self) {
+        match Pose::new(&self.state.eta) {
+            Ok(pose) => {
+                self.pose = pose;
+                self.pose_error = None;
+                self.model_f = self.nominal.earth_f_pose(&pose, &self.eso.x2_hat);
+                self.model_g = self.nominal.earth_g_pose(&pose);
+            }
+            Err(e) => self.pose_error = Some(e),
+        }
     }
 }
 

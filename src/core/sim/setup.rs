@@ -11,7 +11,7 @@ use super::{
 use crate::core::control::ControllerConfig;
 use crate::core::error::SimError;
 use crate::core::formation::Tree;
-use crate::core::math::Vector6;
+use crate::core::math::{Matrix6, Vector6};
 use crate::core::observer::EsoState;
 use crate::core::rng;
 use crate::core::scenario::{Scenario, Warning};
@@ -76,6 +76,9 @@ impl Simulation {
                 },
                 nominal,
                 pose: Pose::new(&state.eta)?,
+                pose_error: None,
+                model_f: Vector6::zeros(),
+                model_g: Matrix6::zeros(),
                 state,
                 eso,
                 eso_t0: 0.0,

@@ -2,6 +2,7 @@
 //! `telemetry.every`), the statistics the summary needs (settling per formation phase, overshoot,
 //! saturation, triggers, observer errors), and [`Simulation::summary`].
 
+use super::stepping::each_follower;
 use super::{
     Failure, Follower, FollowerSummary, ObserverRms, Outcome, PhaseSummary, Sampled, SimStatus,
     Simulation, Summary, UnsettledReason, VehicleState, arr6,
@@ -10,6 +11,7 @@ use crate::core::control::ControlDiagnostics;
 use crate::core::math::{Vector3, Vector6};
 use crate::core::vehicle::kinematics::block_diag;
 use crate::core::vehicle::lumped_disturbance_pose;
+use crate::core::wide;
 
 /// What the summary accumulates for one follower.
 #[derive(Debug, Clone, Default)]
@@ -98,6 +100,110 @@ impl Stats {
     }
 }
 
+/// What one follower's bookkeeping of a sample needs to know of the run.
+struct SampleWindow {
+    t: f64,
+    settle: f64,
+    final_from: f64,
+    vc: Vector3,
+}
+
+impl SampleWindow {
+    /// [`SampleWindow::record`] compiled for AVX2 (`core::wide`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn record_avx2(&self, f: &mut Follower) {
+        self.record(f)
+    }
+
+    /// Follower `f`'s sampled state, true lumped disturbance and statistics at this sample
+    /// (followers do not share any of it: the swarm's are done on threads).
+    #[inline(always)]
+    fn record(&self, f: &mut Follower) {
+        let (t, settle, final_from, vc) = (self.t, self.settle, self.final_from, &self.vc);
+        f.tau_act = f.plant.actuator_output(&f.tau_sat, t);
+        let d = f.plant.external_force(t);
+        let dl_true = lumped_disturbance_pose(
+            &f.plant.model,
+            &f.nominal,
+            &f.pose,
+            &f.state,
+            &f.tau_sat,
+            &f.tau_act,
+            vc,
+            &d,
+        );
+        f.sampled = Sampled {
+            eta: arr6(&f.state.eta),
+            v: arr6(&f.state.v),
+            x2_hat: arr6(&f.eso.x2_hat),
+            dl_hat: arr6(&f.eso.dl_hat),
+            dl_true: arr6(&dl_true),
+            saturated: f.plant.actuators.saturated(&f.tau_cmd),
+        };
+        let active = f.active();
+        if active {
+            let st = &mut f.stats;
+            st.active_samples += 1;
+            if let Some(d) = &f.diag {
+                if d.bound_violation {
+                    st.samples_outside += 1;
+                    if !st.outside {
+                        st.exits += 1;
+                    }
+                }
+                st.outside = d.bound_violation && !d.bound_restarted;
+            }
+            for (count, on) in st.saturated.iter_mut().zip(f.sampled.saturated) {
+                *count += u64::from(on);
+            }
+            for c in 0..6 {
+                st.max_abs_tau[c] = st.max_abs_tau[c].max(f.tau_sat[c].abs());
+                if f.triggered[c] {
+                    st.triggers[c] += 1;
+                    if let Some(prev) = st.last_trigger_t[c] {
+                        let gap = t - prev;
+                        st.min_gap = Some(st.min_gap.map_or(gap, |g| g.min(gap)));
+                        st.max_gap = Some(st.max_gap.map_or(gap, |g| g.max(gap)));
+                    }
+                    st.last_trigger_t[c] = Some(t);
+                }
+            }
+            if let Some(z1) = f.z1 {
+                if t >= final_from {
+                    let m = st.final_max.get_or_insert([0.0; 6]);
+                    for c in 0..6 {
+                        m[c] = m[c].max(z1[c].abs());
+                    }
+                }
+                if let Some(ph) = st.phases.last_mut() {
+                    ph.samples += 1;
+                    let outside = (0..6).any(|c| z1[c].abs() > f.band[c]);
+                    if outside {
+                        ph.last_outside_s = Some(t);
+                    }
+                    for c in 0..6 {
+                        if ph.z0[c].abs() > f.band[c] {
+                            let over = -ph.z0[c].signum() * z1[c] / ph.z0[c].abs();
+                            ph.max_overshoot = ph.max_overshoot.max(over);
+                        }
+                    }
+                }
+            }
+        }
+        let x2_true = block_diag(&f.pose.r, &f.pose.t) * f.state.v;
+        if t >= settle {
+            let st = &mut f.stats;
+            st.obs_n += 1;
+            for c in 0..6 {
+                st.vel_sq[c] += (f.eso.x2_hat[c] - x2_true[c]).powi(2);
+                st.dist_sq[c] += (f.eso.dl_hat[c] - dl_true[c]).powi(2);
+                st.dl_sq[c] += dl_true[c].powi(2);
+            }
+        }
+    }
+}
+
 impl Simulation {
     /// Telemetry row and summary statistics for sample k (state at t, command over [t, t + Ts)).
     pub(super) fn record(&mut self, k: u64, t: f64, vc: &Vector3) -> Result<(), Failure> {
@@ -105,88 +211,23 @@ impl Simulation {
         let settle = self.scenario.telemetry.observer_settle_s;
         let final_from = self.scenario.duration_s - self.scenario.telemetry.final_window_s;
         let max_rows = self.scenario.telemetry.max_rows;
-        for f in &mut self.followers {
-            f.tau_act = f.plant.actuator_output(&f.tau_sat, t);
-            let d = f.plant.external_force(t);
-            let dl_true = lumped_disturbance_pose(
-                &f.plant.model,
-                &f.nominal,
-                &f.pose,
-                &f.state,
-                &f.tau_sat,
-                &f.tau_act,
-                vc,
-                &d,
-            );
-            f.sampled = Sampled {
-                eta: arr6(&f.state.eta),
-                v: arr6(&f.state.v),
-                x2_hat: arr6(&f.eso.x2_hat),
-                dl_hat: arr6(&f.eso.dl_hat),
-                dl_true: arr6(&dl_true),
-                saturated: f.plant.actuators.saturated(&f.tau_cmd),
-            };
-            let active = f.active();
-            if active {
-                let st = &mut f.stats;
-                st.active_samples += 1;
-                if let Some(d) = &f.diag {
-                    if d.bound_violation {
-                        st.samples_outside += 1;
-                        if !st.outside {
-                            st.exits += 1;
-                        }
-                    }
-                    st.outside = d.bound_violation && !d.bound_restarted;
-                }
-                for (count, on) in st.saturated.iter_mut().zip(f.sampled.saturated) {
-                    *count += u64::from(on);
-                }
-                for c in 0..6 {
-                    st.max_abs_tau[c] = st.max_abs_tau[c].max(f.tau_sat[c].abs());
-                    if f.triggered[c] {
-                        st.triggers[c] += 1;
-                        if let Some(prev) = st.last_trigger_t[c] {
-                            let gap = t - prev;
-                            st.min_gap = Some(st.min_gap.map_or(gap, |g| g.min(gap)));
-                            st.max_gap = Some(st.max_gap.map_or(gap, |g| g.max(gap)));
-                        }
-                        st.last_trigger_t[c] = Some(t);
-                    }
-                }
-                if let Some(z1) = f.z1 {
-                    if t >= final_from {
-                        let m = st.final_max.get_or_insert([0.0; 6]);
-                        for c in 0..6 {
-                            m[c] = m[c].max(z1[c].abs());
-                        }
-                    }
-                    if let Some(ph) = st.phases.last_mut() {
-                        ph.samples += 1;
-                        let outside = (0..6).any(|c| z1[c].abs() > f.band[c]);
-                        if outside {
-                            ph.last_outside_s = Some(t);
-                        }
-                        for c in 0..6 {
-                            if ph.z0[c].abs() > f.band[c] {
-                                let over = -ph.z0[c].signum() * z1[c] / ph.z0[c].abs();
-                                ph.max_overshoot = ph.max_overshoot.max(over);
-                            }
-                        }
-                    }
-                }
+        let window = SampleWindow {
+            t,
+            settle,
+            final_from,
+            vc: *vc,
+        };
+        let wide = wide::available();
+        each_follower(&mut self.followers, |f| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: the CPU has AVX2 (`core::wide::available`).
+                unsafe { window.record_avx2(f) };
+                return Ok(());
             }
-            let x2_true = block_diag(&f.pose.r, &f.pose.t) * f.state.v;
-            if t >= settle {
-                let st = &mut f.stats;
-                st.obs_n += 1;
-                for c in 0..6 {
-                    st.vel_sq[c] += (f.eso.x2_hat[c] - x2_true[c]).powi(2);
-                    st.dist_sq[c] += (f.eso.dl_hat[c] - dl_true[c]).powi(2);
-                    st.dl_sq[c] += dl_true[c].powi(2);
-                }
-            }
-        }
+            window.record(f);
+            Ok(())
+        })?;
         self.sample_t = t;
         self.sample_vc = [vc[0], vc[1], vc[2]];
         if k.is_multiple_of(every) {

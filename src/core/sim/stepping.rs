@@ -53,6 +53,19 @@ impl Simulation {
         let (eta_d, eta_d_dot, eta_d_ddot) = self.leader.evaluate(t);
         // Control in tree order, parents first (MODEL §5), then the vehicles out of formation.
         let leader = (eta_d, eta_d_dot, eta_d_ddot);
+        // What each follower's control needs of its own state alone, on threads for a swarm:
+        // its pose and, in formation, the nominal model's F and G there.
+        let wide = crate::core::wide::available();
+        each_follower(&mut self.followers, |f| {
+            #[cfg(target_arch = "x86_64")]
+            if wide {
+                // SAFETY: the CPU has AVX2 (`core::wide::available`).
+                unsafe { f.prepare_control_avx2() };
+                return Ok(());
+            }
+            f.prepare_control();
+            Ok(())
+        })?;
         for oi in 0..self.order.len() {
             let i = self.order[oi];
             let (_, x1_p, x2_p, acc_p, off_p, age) = self.parent_reference(i, t, &leader);
@@ -61,12 +74,13 @@ impl Simulation {
             }
             let f = &mut self.followers[i];
             f.message_age = age;
-            f.pose = Pose::new(&f.state.eta).map_err(|e| follower_error(f.id, e))?;
+            if let Some(e) = f.pose_error.take() {
+                return Err(follower_error(f.id, e));
+            }
             let slot = f.slot.unwrap_or([0.0; 3]);
             let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
             let z2 = f.eso.x2_hat - x2_p;
-            let f_hat = f.nominal.earth_f_pose(&f.pose, &f.eso.x2_hat);
-            let g = f.nominal.earth_g_pose(&f.pose);
+            let (f_hat, g) = (f.model_f, f.model_g);
             let signals = FollowerSignals {
                 t,
                 z1,
@@ -91,7 +105,9 @@ impl Simulation {
         }
         let lost = self.scenario.reconfiguration.lost_behaviour;
         for f in self.followers.iter_mut().filter(|f| !f.active()) {
-            f.pose = Pose::new(&f.state.eta).map_err(|e| follower_error(f.id, e))?;
+            if let Some(e) = f.pose_error.take() {
+                return Err(follower_error(f.id, e));
+            }
             f.triggered = [false; 6];
             f.z1 = None;
             f.diag = None;
@@ -148,7 +164,7 @@ impl Simulation {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
         let (h, eso_params) = (self.h, &self.eso_params);
-        let (multirate, wide) = (self.multirate.as_ref(), wide_vectors());
+        let (multirate, wide) = (self.multirate.as_ref(), crate::core::wide::available());
         each_follower(&mut self.followers, |f| {
             integrate_one(multirate, wide, f, t, h, n_sub, eso_params, &vc)
         })
@@ -171,7 +187,7 @@ fn integrate_one(
 ) -> Result<(), Failure> {
     #[cfg(target_arch = "x86_64")]
     if wide {
-        // SAFETY: `wide` is only true when the CPU has AVX2 (`wide_vectors`).
+        // SAFETY: `wide` is only true when the CPU has AVX2 (`core::wide::available`).
         return unsafe {
             match multirate {
                 Some(grid) => grid.integrate_avx2(f, t, eso_params, vc),
@@ -184,18 +200,6 @@ fn integrate_one(
         Some(grid) => grid.integrate(f, t, eso_params, vc),
         None => integrate_follower(f, t, h, n_sub, eso_params, vc),
     }
-}
-
-/// True when the integration may run its AVX2 copy: the same additions, multiplications and
-/// divisions four lanes wide instead of two (Rust never contracts them into fused
-/// multiply-adds, so the bits are those of the SSE2 copy; a test below compares them).
-fn wide_vectors() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    false
 }
 
 /// [`integrate_follower`] compiled for AVX2.
@@ -216,7 +220,7 @@ fn integrate_follower_avx2(
 /// on: followers do not interact over [t, t + Ts), so each integrates alone, bit for bit as in
 /// the serial loop, and the first failure in scenario order is the one reported.
 #[inline(always)]
-fn each_follower<F>(followers: &mut [Follower], step: F) -> Result<(), Failure>
+pub(super) fn each_follower<F>(followers: &mut [Follower], step: F) -> Result<(), Failure>
 where
     F: Fn(&mut Follower) -> Result<(), Failure> + Sync,
 {
@@ -521,7 +525,7 @@ mod tests {
     /// followers forming up and across the observer's switching time (1 s).
     #[test]
     fn the_avx2_copy_gives_the_sse2_bits() {
-        if !wide_vectors() {
+        if !crate::core::wide::available() {
             return;
         }
         let schemes = [

@@ -90,6 +90,7 @@ impl VehicleModel {
     }
 
     /// [`VehicleModel::earth_acceleration`] at the computed pose of `x.eta`.
+    #[inline(always)]
     pub fn earth_acceleration_pose(
         &self,
         pose: &Pose,
@@ -140,6 +141,7 @@ pub fn lumped_disturbance(
 
 /// [`lumped_disturbance`] at the computed pose of `x.eta`.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn lumped_disturbance_pose(
     truth: &VehicleModel,
     nominal: &VehicleModel,
