@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use rayon::prelude::*;
 
 use crate::figure_style::{FONT, finite_range, pad};
 
@@ -162,110 +163,125 @@ pub fn write_figures(dir: &Path, input: &PlotInput) -> Result<Vec<PathBuf>> {
     let focus = input.followers.iter().find(|f| f.id == input.focus);
     let missing = format!("AUV-{} not in the data", input.focus);
     let span = time_span(input);
-    let mut written = Vec::new();
-    let mut emit = |name: &str, size, fig_title: &str, grid, panels: Vec<Panel>| -> Result<()> {
-        let path = dir.join(name);
-        let title = format!("{fig_title} — {}", input.title);
-        render(&path, size, &title, grid, &panels, input.events)?;
-        written.push(path);
-        Ok(())
-    };
-
-    emit(
-        "fig08_trajectory.svg",
-        (1400, 1150),
-        "Fig. 8 trajectories",
-        (2, 2),
-        trajectory_panels(input),
-    )?;
-    emit(
-        "fig09_positions.svg",
-        (1200, 1050),
-        "Fig. 9 positions",
-        (3, 1),
-        all_vehicle_panels(input, 0, "m", span),
-    )?;
-    emit(
-        "fig10_angles.svg",
-        (1200, 1050),
-        "Fig. 10 angles",
-        (3, 1),
-        all_vehicle_panels(input, 3, "rad", span),
-    )?;
-
     let focus_title = |what: &str| format!("{what} of AUV-{}", input.focus);
-    let six = |f: &dyn Fn(&FollowerSeries, usize) -> Vec<Line>, unit: &dyn Fn(usize) -> String| {
-        six_panels(focus, &missing, f, unit)
-    };
-    emit(
-        "fig11_disturbance.svg",
-        SIX_PANEL,
-        &focus_title("Fig. 11 lumped disturbance and ESO estimate"),
-        (3, 2),
-        six(
-            &|f, k| {
-                vec![
-                    channel_line(f, &f.dl_true, k, "true Dl", TRUE_BLUE, Style::Solid(2)),
-                    channel_line(f, &f.dl_hat, k, "estimate", EST_RED, Style::Solid(1)),
-                ]
-            },
-            &|k| format!("Dl_{} ({})", CHANNEL[k], unit_of(k, "m/s²", "rad/s²")),
+    let missing = missing.as_str();
+    // (file, size, title, grid, panels): built and drawn on the thread pool, one figure each.
+    let figures: Vec<Figure> = vec![
+        (
+            "fig08_trajectory.svg",
+            (1400, 1150),
+            "Fig. 8 trajectories".into(),
+            (2, 2),
+            Box::new(|| trajectory_panels(input)),
         ),
-    )?;
-    emit(
-        "fig12_velocity.svg",
-        SIX_PANEL,
-        &focus_title("Fig. 12 earth-frame velocity and ESO estimate"),
-        (3, 2),
-        six(
-            &|f, k| {
-                vec![
-                    channel_line(f, &f.x2_true, k, "true", TRUE_BLUE, Style::Solid(2)),
-                    channel_line(f, &f.x2_hat, k, "estimate", EST_RED, Style::Solid(1)),
-                ]
-            },
-            &|k| format!("d{}/dt ({})", CHANNEL[k], unit_of(k, "m/s", "rad/s")),
+        (
+            "fig09_positions.svg",
+            (1200, 1050),
+            "Fig. 9 positions".into(),
+            (3, 1),
+            Box::new(move || all_vehicle_panels(input, 0, "m", span)),
         ),
-    )?;
-    emit(
-        "fig13_error_bounds.svg",
-        SIX_PANEL,
-        &focus_title("Fig. 13 formation error and performance bounds"),
-        (3, 2),
-        six(&error_with_bounds, &|k| {
-            format!("z1_{} ({})", CHANNEL[k], unit_of(k, "m", "rad"))
-        }),
-    )?;
-    emit(
-        "fig14_control.svg",
-        SIX_PANEL,
-        &focus_title("Fig. 14 control force and torque"),
-        (3, 2),
-        control_panels(focus, &missing, input.tau_max),
-    )?;
-    emit(
-        "fig15_trigger_instants.svg",
-        (1300, 620),
-        &focus_title("Fig. 15 event-trigger instants"),
-        (1, 1),
-        vec![trigger_raster(focus, &missing, input.trigger_window)],
-    )?;
-    emit(
-        "fig16_trigger_intervals.svg",
-        SIX_PANEL,
-        &focus_title("Fig. 16 inter-event intervals"),
-        (3, 2),
-        interval_panels(focus, &missing, input.trigger_window),
-    )?;
-    emit(
-        "errors_all_followers.svg",
-        SIX_PANEL,
-        "Formation error of every follower",
-        (3, 2),
-        error_overview(input.followers),
-    )?;
-    Ok(written)
+        (
+            "fig10_angles.svg",
+            (1200, 1050),
+            "Fig. 10 angles".into(),
+            (3, 1),
+            Box::new(move || all_vehicle_panels(input, 3, "rad", span)),
+        ),
+        (
+            "fig11_disturbance.svg",
+            SIX_PANEL,
+            focus_title("Fig. 11 lumped disturbance and ESO estimate"),
+            (3, 2),
+            Box::new(move || {
+                six_panels(
+                    focus,
+                    missing,
+                    &|f, k| {
+                        vec![
+                            channel_line(f, &f.dl_true, k, "true Dl", TRUE_BLUE, Style::Solid(2)),
+                            channel_line(f, &f.dl_hat, k, "estimate", EST_RED, Style::Solid(1)),
+                        ]
+                    },
+                    &|k| format!("Dl_{} ({})", CHANNEL[k], unit_of(k, "m/s²", "rad/s²")),
+                )
+            }),
+        ),
+        (
+            "fig12_velocity.svg",
+            SIX_PANEL,
+            focus_title("Fig. 12 earth-frame velocity and ESO estimate"),
+            (3, 2),
+            Box::new(move || {
+                six_panels(
+                    focus,
+                    missing,
+                    &|f, k| {
+                        vec![
+                            channel_line(f, &f.x2_true, k, "true", TRUE_BLUE, Style::Solid(2)),
+                            channel_line(f, &f.x2_hat, k, "estimate", EST_RED, Style::Solid(1)),
+                        ]
+                    },
+                    &|k| format!("d{}/dt ({})", CHANNEL[k], unit_of(k, "m/s", "rad/s")),
+                )
+            }),
+        ),
+        (
+            "fig13_error_bounds.svg",
+            SIX_PANEL,
+            focus_title("Fig. 13 formation error and performance bounds"),
+            (3, 2),
+            Box::new(move || {
+                six_panels(focus, missing, &error_with_bounds, &|k| {
+                    format!("z1_{} ({})", CHANNEL[k], unit_of(k, "m", "rad"))
+                })
+            }),
+        ),
+        (
+            "fig14_control.svg",
+            SIX_PANEL,
+            focus_title("Fig. 14 control force and torque"),
+            (3, 2),
+            Box::new(move || control_panels(focus, missing, input.tau_max)),
+        ),
+        (
+            "fig15_trigger_instants.svg",
+            (1300, 620),
+            focus_title("Fig. 15 event-trigger instants"),
+            (1, 1),
+            Box::new(move || vec![trigger_raster(focus, missing, input.trigger_window)]),
+        ),
+        (
+            "fig16_trigger_intervals.svg",
+            SIX_PANEL,
+            focus_title("Fig. 16 inter-event intervals"),
+            (3, 2),
+            Box::new(move || interval_panels(focus, missing, input.trigger_window)),
+        ),
+        (
+            "errors_all_followers.svg",
+            SIX_PANEL,
+            "Formation error of every follower".into(),
+            (3, 2),
+            Box::new(|| error_overview(input.followers)),
+        ),
+    ];
+    figures
+        .par_iter()
+        .map(|(name, size, fig_title, grid, panels)| {
+            let path = dir.join(name);
+            let title = format!("{fig_title} — {}", input.title);
+            render(&path, *size, &title, *grid, &panels(), input.events)?;
+            Ok(path)
+        })
+        .collect()
 }
+
+/// The panels of one figure, built when it is drawn.
+type Panels<'p> = Box<dyn Fn() -> Vec<Panel> + Sync + 'p>;
+
+/// One figure of [`write_figures`]: file name, size in pixels, title, grid, panels.
+type Figure<'p> = (&'static str, (u32, u32), String, (usize, usize), Panels<'p>);
 
 /// Fig. 17: the formation error of the focus follower under two controllers overlaid, with the bounds of the first.
 pub fn write_comparison(
