@@ -194,15 +194,11 @@ pub fn write_figures(dir: &Path, input: &PlotInput) -> Result<Vec<PathBuf>> {
             focus_title("Fig. 11 lumped disturbance and ESO estimate"),
             (3, 2),
             Box::new(move || {
-                six_panels(
+                truth_and_estimate(
                     focus,
                     missing,
-                    &|f, k| {
-                        vec![
-                            channel_line(f, &f.dl_true, k, "true Dl", TRUE_BLUE, Style::Solid(2)),
-                            channel_line(f, &f.dl_hat, k, "estimate", EST_RED, Style::Solid(1)),
-                        ]
-                    },
+                    (|f| &f.dl_true, "true Dl"),
+                    |f| &f.dl_hat,
                     &|k| format!("Dl_{} ({})", CHANNEL[k], unit_of(k, "m/s²", "rad/s²")),
                 )
             }),
@@ -213,15 +209,11 @@ pub fn write_figures(dir: &Path, input: &PlotInput) -> Result<Vec<PathBuf>> {
             focus_title("Fig. 12 earth-frame velocity and ESO estimate"),
             (3, 2),
             Box::new(move || {
-                six_panels(
+                truth_and_estimate(
                     focus,
                     missing,
-                    &|f, k| {
-                        vec![
-                            channel_line(f, &f.x2_true, k, "true", TRUE_BLUE, Style::Solid(2)),
-                            channel_line(f, &f.x2_hat, k, "estimate", EST_RED, Style::Solid(1)),
-                        ]
-                    },
+                    (|f| &f.x2_true, "true"),
+                    |f| &f.x2_hat,
                     &|k| format!("d{}/dt ({})", CHANNEL[k], unit_of(k, "m/s", "rad/s")),
                 )
             }),
@@ -275,6 +267,30 @@ pub fn write_figures(dir: &Path, input: &PlotInput) -> Result<Vec<PathBuf>> {
             Ok(path)
         })
         .collect()
+}
+
+/// A series of a follower's, one array per sample.
+type SeriesOf = fn(&FollowerSeries) -> &[[f64; 6]];
+
+/// Six panels of a true signal (thick blue, labelled) and the observer's estimate of it (red).
+fn truth_and_estimate(
+    focus: Option<&FollowerSeries>,
+    missing: &str,
+    (truth, truth_label): (SeriesOf, &str),
+    estimate: SeriesOf,
+    y_desc: &dyn Fn(usize) -> String,
+) -> Vec<Panel> {
+    six_panels(
+        focus,
+        missing,
+        &|f, k| {
+            vec![
+                channel_line(f, truth(f), k, truth_label, TRUE_BLUE, Style::Solid(2)),
+                channel_line(f, estimate(f), k, "estimate", EST_RED, Style::Solid(1)),
+            ]
+        },
+        y_desc,
+    )
 }
 
 /// The panels of one figure, built when it is drawn.
