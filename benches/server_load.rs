@@ -25,7 +25,8 @@
 //! Every server here keeps a store (in a temporary directory), as `auvswarm serve` does.
 //! `cargo bench --bench server_load` runs every phase; `cargo bench --bench server_load --
 //! latency` one. `LOAD_SECS` (default 30) sets each phase's length and `LOAD_SESSIONS` the
-//! session count of the first. Figures are printed, not asserted: this is a measuring
+//! session count of the first; `LOAD_INTEGRATION` (`coupled`, `multirate`, `multirate-rk3`)
+//! runs the real-time paper sessions under that integration scheme instead of the preset's. Figures are printed, not asserted: this is a measuring
 //! program, and the goals in the README are checked against what it prints.
 
 use std::net::SocketAddr;
@@ -160,7 +161,12 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 /// N real-time paper sessions: simulated time over wall time for each, and the lowest
 /// per-second real-time factor any of them reported.
 async fn sessions_phase(n: usize, secs: u64) {
-    let server = Server::start(config(n + 8));
+    // Each 100 s paper session reserves about 51 MB of kept telemetry for its whole run; the
+    // default budget (8 GiB) would refuse the 169th, and the ceiling lies beyond it.
+    let server = Server::start(Config {
+        max_telemetry_bytes: (n as u64 + 8) * (64 << 20),
+        ..config(n + 8)
+    });
     let client = reqwest::Client::new();
     let figures = real_time_sessions(&client, &server, n, secs).await;
     println!("sessions: {figures}");
@@ -215,6 +221,22 @@ async fn sweep_phase(n: usize, secs: u64) {
     let _ = client.delete(server.url(&location)).send().await;
 }
 
+/// The body that creates one real-time paper session: the preset itself, or with
+/// `LOAD_INTEGRATION` (a `--integration` name, e.g. `multirate-rk3`) the preset's scenario
+/// under that scheme.
+fn real_time_body() -> Value {
+    let mode = json!({"kind": "realtime", "speed": 1.0});
+    match std::env::var("LOAD_INTEGRATION") {
+        Ok(name) => {
+            let mut scenario = auvswarm::core::scenario::preset("paper").expect("paper");
+            scenario.integration = auvswarm::cli::run::integration_by_name(&name)
+                .unwrap_or_else(|e| panic!("LOAD_INTEGRATION: {e}"));
+            json!({"scenario": scenario, "mode": mode})
+        }
+        Err(_) => json!({"preset": "paper", "mode": mode}),
+    }
+}
+
 /// Starts N real-time paper sessions on `server` and measures them for `secs`.
 async fn real_time_sessions(
     client: &reqwest::Client,
@@ -223,17 +245,11 @@ async fn real_time_sessions(
     secs: u64,
 ) -> String {
     let (client, server) = (client, server);
+    let body = real_time_body();
     let mut ids = Vec::new();
     let started = Instant::now();
     for _ in 0..n {
-        ids.push(
-            create(
-                client,
-                server,
-                json!({"preset": "paper", "mode": {"kind": "realtime", "speed": 1.0}}),
-            )
-            .await,
-        );
+        ids.push(create(client, server, body.clone()).await);
     }
     let created_in = started.elapsed().as_secs_f64();
     let mut min_rtf = f64::INFINITY;
@@ -271,9 +287,12 @@ async fn real_time_sessions(
     }
     ratios.sort_by(f64::total_cmp);
     format!(
-        "{n} real-time paper sessions (created in {created_in:.2} s), {secs} s: \
+        "{n} real-time paper sessions{} (created in {created_in:.2} s), {secs} s: \
          simulated/wall time min {:.3} median {:.3} max {:.3}; per-second real-time factor \
          min {min_rtf:.3}, {below} of {samples} readings below 0.99",
+        std::env::var("LOAD_INTEGRATION")
+            .map(|name| format!(" under {name}"))
+            .unwrap_or_default(),
         ratios[0],
         percentile(&ratios, 50.0),
         ratios[ratios.len() - 1],

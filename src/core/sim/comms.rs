@@ -542,20 +542,16 @@ impl Simulation {
         c.transmit(k, t)
     }
 
-    /// What follower `i` holds of its parent at `t` over the channel: `(η, η̇, η̈, slot)`
-    /// and the message's age, s; `None` on the ideal channel.
+    /// What follower `i` holds of its parent (by index, `None` for the leader) at `t` over the
+    /// channel: `(η, η̇, η̈, slot)` and the message's age, s; `None` on the ideal channel.
     pub(super) fn received_parent(
         &self,
         i: usize,
-        parent: u32,
+        parent: Option<usize>,
         t: f64,
     ) -> Option<(Vector6, Vector6, Vector6, [f64; 3], f64)> {
         let c = self.comms.as_deref()?;
-        let p = if parent == LEADER {
-            0
-        } else {
-            node(self.index_of[&parent])
-        };
+        let p = parent.map_or(0, node);
         let (m, age) = c.parent_message(node(i), p, t);
         let (eta, eta_dot, accel) = m.at(t, c.protocol.predict);
         Some((eta, eta_dot, accel, m.slot, age))

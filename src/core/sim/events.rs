@@ -332,6 +332,14 @@ impl Simulation {
 
     pub(super) fn set_tree(&mut self, tree: Tree) {
         self.order = tree.order().iter().map(|id| self.index_of[id]).collect();
+        self.parent_index = self
+            .followers
+            .iter()
+            .map(|f| match tree.parent_of(f.id) {
+                Some(p) if p != LEADER => Some(self.index_of[&p]),
+                _ => None,
+            })
+            .collect();
         self.tree = tree;
     }
 }

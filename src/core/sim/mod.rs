@@ -136,6 +136,9 @@ pub struct Simulation {
     index_of: BTreeMap<u32, usize>,
     tree: Tree,
     order: Vec<usize>,
+    /// Each follower's parent by index, `None` for the leader (or out of the tree): kept with
+    /// `tree`, so control does not look the parent up twice by id for every follower and sample.
+    parent_index: Vec<Option<usize>>,
     current: Current,
     current_rng: SimRng,
     eso_params: EsoParams,

@@ -125,6 +125,7 @@ impl Simulation {
             leader: scenario.leader.clone(),
             index_of,
             order: Vec::new(),
+            parent_index: Vec::new(),
             current: Current::new(&scenario.current),
             current_rng: rng::stream(scenario.seed, rng::CURRENT_STREAM),
             eso_params: scenario.observer.clone(),

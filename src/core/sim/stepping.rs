@@ -140,14 +140,15 @@ impl Simulation {
         t: f64,
         leader: &(Vector6, Vector6, Vector6),
     ) -> (u32, Vector6, Vector6, Vector6, [f64; 3], Option<f64>) {
-        let parent = self.tree.parent_of(self.followers[i].id).unwrap_or(LEADER);
-        if let Some((eta, rate, accel, slot, age)) = self.received_parent(i, parent, t) {
+        let parent_index = self.parent_index.get(i).copied().flatten();
+        let parent = parent_index.map_or(LEADER, |pi| self.followers[pi].id);
+        if let Some((eta, rate, accel, slot, age)) = self.received_parent(i, parent_index, t) {
             return (parent, eta, rate, accel, slot, Some(age));
         }
-        if parent == LEADER {
+        let Some(pi) = parent_index else {
             return (parent, leader.0, leader.1, leader.2, [0.0; 3], None);
-        }
-        let p = &self.followers[self.index_of[&parent]];
+        };
+        let p = &self.followers[pi];
         (
             parent,
             p.state.eta,
