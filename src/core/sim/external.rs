@@ -182,8 +182,9 @@ impl Simulation {
                         format!("follower {id} is not under an external controller"),
                     )
                 })?;
+                let r = self.parent_reference(i, t, &leader);
                 let (parent, x1_p, x2_p, acc_p, off_p, message_age_s) =
-                    self.parent_reference(i, t, &leader);
+                    (r.parent, r.eta, r.rate, r.accel, r.slot, r.age);
                 let slot = f.slot.unwrap_or([0.0; 3]);
                 let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
                 let (rho, lower, upper) = ext.bound_at(t);

@@ -66,42 +66,54 @@ impl Simulation {
             f.prepare_control();
             Ok(())
         })?;
-        for oi in 0..self.order.len() {
-            let i = self.order[oi];
-            let (_, x1_p, x2_p, acc_p, off_p, age) = self.parent_reference(i, t, &leader);
-            if let Some(age) = age {
-                self.note_message_age(i, age);
-            }
-            let f = &mut self.followers[i];
-            f.message_age = age;
-            if let Some(e) = f.pose_error.take() {
-                return Err(follower_error(f.id, e));
-            }
-            let slot = f.slot.unwrap_or([0.0; 3]);
-            let z1 = formation_error(&f.state.eta, &slot, &x1_p, &off_p);
-            let z2 = f.eso.x2_hat - x2_p;
-            let (f_hat, g) = (f.model_f, f.model_g);
-            let signals = FollowerSignals {
-                t,
-                z1,
-                z2,
-                f: f_hat,
-                g,
-                dl_hat: f.eso.dl_hat,
-                parent_accel: acc_p,
-                a_id: 1.0,
+        // Tree order is breadth first, so each level of the tree is a run of `order` whose
+        // followers need only the levels above: a wide level is shared among threads, every
+        // follower computing exactly what it would in the serial loop.
+        let parallel = self.followers.len() >= PARALLEL_FOLLOWERS && !serial_control_forced();
+        for level in 0..self.level_ends.len() {
+            let start = if level == 0 {
+                0
+            } else {
+                self.level_ends[level - 1]
             };
-            let out = f
-                .controller
-                .compute(&signals, self.ts)
-                .map_err(|e| follower_error(f.id, e))?;
-            f.tau_cmd = out.tau_cmd;
-            f.u = out.u;
-            f.triggered = out.triggered;
-            f.tau_sat = f.plant.actuators.saturate(&f.tau_cmd);
-            f.accel_est = f_hat + g * f.tau_sat + f.eso.dl_hat;
-            f.z1 = Some(z1);
-            f.diag = Some(out.diag);
+            let members = start..self.level_ends[level];
+            let refs: Vec<ParentReference> = members
+                .clone()
+                .map(|oi| self.parent_reference(self.order[oi], t, &leader))
+                .collect();
+            if parallel && members.len() >= PARALLEL_LEVEL {
+                let mut by_index: Vec<(usize, usize)> = members
+                    .clone()
+                    .enumerate()
+                    .map(|(pos, oi)| (self.order[oi], pos))
+                    .collect();
+                by_index.sort_unstable();
+                let indices: Vec<usize> = by_index.iter().map(|&(i, _)| i).collect();
+                let ts = self.ts;
+                let mut outcomes: Vec<(usize, Result<(), Failure>)> =
+                    pick_mut(&mut self.followers, &indices)
+                        .into_par_iter()
+                        .zip(by_index.par_iter())
+                        .map(|(f, &(_, pos))| (pos, control_follower(f, t, ts, &refs[pos])))
+                        .collect();
+                outcomes.sort_unstable_by_key(|&(pos, _)| pos);
+                // In tree order, as the serial loop: each age is counted, and the first
+                // failure is the one reported.
+                for ((_, outcome), (oi, r)) in outcomes.into_iter().zip(members.zip(&refs)) {
+                    if let Some(age) = r.age {
+                        self.note_message_age(self.order[oi], age);
+                    }
+                    outcome?;
+                }
+            } else {
+                for (oi, r) in members.zip(&refs) {
+                    let i = self.order[oi];
+                    if let Some(age) = r.age {
+                        self.note_message_age(i, age);
+                    }
+                    control_follower(&mut self.followers[i], t, self.ts, r)?;
+                }
+            }
         }
         let lost = self.scenario.reconfiguration.lost_behaviour;
         for f in self.followers.iter_mut().filter(|f| !f.active()) {
@@ -129,7 +141,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// What follower `i` is measured against at `t` (eq. 15-16): its parent's id, pose, rate,
+    /// What follower `i` is measured against at `t` (eq. 15-16): its parent's pose, rate,
     /// acceleration estimate and slot, or the virtual leader's `(eta_d, eta_d_dot,
     /// eta_d_ddot)` at the origin of the slot frame. Over the acoustic channel these come from
     /// the newest message received, whose age is the last value; on the ideal channel they
@@ -139,24 +151,38 @@ impl Simulation {
         i: usize,
         t: f64,
         leader: &(Vector6, Vector6, Vector6),
-    ) -> (u32, Vector6, Vector6, Vector6, [f64; 3], Option<f64>) {
+    ) -> ParentReference {
         let parent_index = self.parent_index.get(i).copied().flatten();
         let parent = parent_index.map_or(LEADER, |pi| self.followers[pi].id);
         if let Some((eta, rate, accel, slot, age)) = self.received_parent(i, parent_index, t) {
-            return (parent, eta, rate, accel, slot, Some(age));
+            return ParentReference {
+                parent,
+                eta,
+                rate,
+                accel,
+                slot,
+                age: Some(age),
+            };
         }
         let Some(pi) = parent_index else {
-            return (parent, leader.0, leader.1, leader.2, [0.0; 3], None);
+            return ParentReference {
+                parent,
+                eta: leader.0,
+                rate: leader.1,
+                accel: leader.2,
+                slot: [0.0; 3],
+                age: None,
+            };
         };
         let p = &self.followers[pi];
-        (
+        ParentReference {
             parent,
-            p.state.eta,
-            p.eso.x2_hat,
-            p.accel_est,
-            p.slot.unwrap_or([0.0; 3]),
-            None,
-        )
+            eta: p.state.eta,
+            rate: p.eso.x2_hat,
+            accel: p.accel_est,
+            slot: p.slot.unwrap_or([0.0; 3]),
+            age: None,
+        }
     }
 
     /// Plant and observer of every follower from `t` to `t + Ts` under the held commands and the
@@ -170,6 +196,86 @@ impl Simulation {
             integrate_one(multirate, wide, f, t, h, n_sub, eso_params, &vc)
         })
     }
+}
+
+/// What a follower is controlled against (`Simulation::parent_reference`).
+pub(super) struct ParentReference {
+    /// The parent's id, `LEADER` for the virtual leader.
+    pub parent: u32,
+    /// Its pose `x1`, m and rad.
+    pub eta: Vector6,
+    /// Its earth-frame rate `x2`.
+    pub rate: Vector6,
+    /// Its acceleration estimate of this sample.
+    pub accel: Vector6,
+    /// Its slot in the formation frame, m.
+    pub slot: [f64; 3],
+    /// The age of the message it came in, s; `None` on the ideal channel.
+    pub age: Option<f64>,
+}
+
+/// Levels of the tree narrower than this are controlled serially even in a large swarm: a
+/// fork-join costs about as much as a few followers' control.
+const PARALLEL_LEVEL: usize = 8;
+
+/// One follower's control at `t` against `r` (the loop body of `Simulation::control`).
+#[inline(always)]
+fn control_follower(f: &mut Follower, t: f64, ts: f64, r: &ParentReference) -> Result<(), Failure> {
+    f.message_age = r.age;
+    if let Some(e) = f.pose_error.take() {
+        return Err(follower_error(f.id, e));
+    }
+    let slot = f.slot.unwrap_or([0.0; 3]);
+    let z1 = formation_error(&f.state.eta, &slot, &r.eta, &r.slot);
+    let z2 = f.eso.x2_hat - r.rate;
+    let (f_hat, g) = (f.model_f, f.model_g);
+    let signals = FollowerSignals {
+        t,
+        z1,
+        z2,
+        f: f_hat,
+        g,
+        dl_hat: f.eso.dl_hat,
+        parent_accel: r.accel,
+        a_id: 1.0,
+    };
+    let out = f
+        .controller
+        .compute(&signals, ts)
+        .map_err(|e| follower_error(f.id, e))?;
+    f.tau_cmd = out.tau_cmd;
+    f.u = out.u;
+    f.triggered = out.triggered;
+    f.tau_sat = f.plant.actuators.saturate(&f.tau_cmd);
+    f.accel_est = f_hat + g * f.tau_sat + f.eso.dl_hat;
+    f.z1 = Some(z1);
+    f.diag = Some(out.diag);
+    Ok(())
+}
+
+/// True in tests that compare the serial control loop with the level-parallel one.
+#[inline(always)]
+fn serial_control_forced() -> bool {
+    #[cfg(test)]
+    if tests::SERIAL_CONTROL.load(std::sync::atomic::Ordering::Relaxed) {
+        return true;
+    }
+    false
+}
+
+/// `followers[i]` for each of the ascending, distinct `indices`, mutably at once.
+fn pick_mut<'a>(mut followers: &'a mut [Follower], indices: &[usize]) -> Vec<&'a mut Follower> {
+    let mut out = Vec::with_capacity(indices.len());
+    let mut offset = 0;
+    for &i in indices {
+        let (f, rest) = std::mem::take(&mut followers)[i - offset..]
+            .split_first_mut()
+            .expect("a follower index in range");
+        out.push(f);
+        followers = rest;
+        offset = i + 1;
+    }
+    out
 }
 
 /// One follower over the sample under its scheme, by the AVX2 copy of the integration when
@@ -521,6 +627,43 @@ fn eta_rate(pose: &Pose, v: &Vector6) -> Vector6 {
 mod tests {
     use super::*;
     use crate::core::scenario;
+    use std::sync::atomic::{AtomicBool, Ordering};
+
+    /// Set, control runs its serial loop whatever the swarm (tests only: both ways give the
+    /// same bits, so other tests running meanwhile are not affected).
+    pub(super) static SERIAL_CONTROL: AtomicBool = AtomicBool::new(false);
+
+    /// Control shared among threads level by level gives the serial loop's bits, for a swarm
+    /// whose tree has levels wide enough to be shared, over the acoustic channel too.
+    #[test]
+    fn level_parallel_control_gives_the_serial_bits() {
+        let run = |s: &scenario::Scenario, serial: bool| {
+            SERIAL_CONTROL.store(serial, Ordering::Relaxed);
+            let mut sim = Simulation::new(s.clone(), None).expect("the swarm validates");
+            let widest = (0..sim.level_ends.len())
+                .map(|l| sim.level_ends[l] - if l == 0 { 0 } else { sim.level_ends[l - 1] })
+                .max()
+                .unwrap_or(0);
+            assert!(widest >= PARALLEL_LEVEL, "widest level {widest}");
+            sim.run_to_end();
+            SERIAL_CONTROL.store(false, Ordering::Relaxed);
+            assert_ne!(sim.summary().outcome.verdict(), "failed");
+            (
+                serde_json::to_string(sim.telemetry()).unwrap(),
+                serde_json::to_string(&sim.summary().followers).unwrap(),
+            )
+        };
+        let mut s = scenario::swarm(PARALLEL_FOLLOWERS + 32);
+        s.duration_s = 0.5;
+        s.integration.scheme = IntegrationScheme::Multirate;
+        s.integration.observer_method = ObserverMethod::Rk3;
+        assert_eq!(run(&s, true), run(&s, false));
+        let acoustic: scenario::Scenario =
+            serde_json::from_str(include_str!("../../../api/scenarios/paper-acoustic.json"))
+                .expect("the acoustic scenario parses");
+        s.comms = acoustic.comms;
+        assert_eq!(run(&s, true), run(&s, false));
+    }
 
     /// Both copies of the integration give the same bits, under every scheme, on the paper's
     /// followers forming up and across the observer's switching time (1 s).
