@@ -77,11 +77,11 @@ impl Simulation {
                 self.level_ends[level - 1]
             };
             let members = start..self.level_ends[level];
-            let refs: Vec<ParentReference> = members
-                .clone()
-                .map(|oi| self.parent_reference(self.order[oi], t, &leader))
-                .collect();
             if parallel && members.len() >= PARALLEL_LEVEL {
+                let refs: Vec<ParentReference> = members
+                    .clone()
+                    .map(|oi| self.parent_reference(self.order[oi], t, &leader))
+                    .collect();
                 let mut by_index: Vec<(usize, usize)> = members
                     .clone()
                     .enumerate()
@@ -106,12 +106,13 @@ impl Simulation {
                     outcome?;
                 }
             } else {
-                for (oi, r) in members.zip(&refs) {
+                for oi in members {
                     let i = self.order[oi];
+                    let r = self.parent_reference(i, t, &leader);
                     if let Some(age) = r.age {
                         self.note_message_age(i, age);
                     }
-                    control_follower(&mut self.followers[i], t, self.ts, r)?;
+                    control_follower(&mut self.followers[i], t, self.ts, &r)?;
                 }
             }
         }
@@ -215,8 +216,9 @@ pub(super) struct ParentReference {
 }
 
 /// Levels of the tree narrower than this are controlled serially even in a large swarm: a
-/// fork-join costs about as much as a few followers' control.
-const PARALLEL_LEVEL: usize = 8;
+/// fork-join costs about as much as ten followers' control (at 8, the ten-wide levels of a
+/// 100-follower grid ran 10 % slower shared than serial).
+const PARALLEL_LEVEL: usize = 16;
 
 /// One follower's control at `t` against `r` (the loop body of `Simulation::control`).
 #[inline(always)]
@@ -653,15 +655,28 @@ mod tests {
                 serde_json::to_string(&sim.summary().followers).unwrap(),
             )
         };
-        let mut s = scenario::swarm(PARALLEL_FOLLOWERS + 32);
-        s.duration_s = 0.5;
-        s.integration.scheme = IntegrationScheme::Multirate;
-        s.integration.observer_method = ObserverMethod::Rk3;
+        let swarm = |n| {
+            let mut s = scenario::swarm(n);
+            s.duration_s = 0.5;
+            s.integration.scheme = IntegrationScheme::Multirate;
+            s.integration.observer_method = ObserverMethod::Rk3;
+            s
+        };
+        // A 16 by 16 grid: Prim's tree has levels up to 16 wide.
+        let s = swarm(256);
         assert_eq!(run(&s, true), run(&s, false));
+        // The acoustic channel takes up to 100 followers; all of them children of the leader
+        // make one level of 100.
+        let mut s = swarm(100);
         let acoustic: scenario::Scenario =
             serde_json::from_str(include_str!("../../../api/scenarios/paper-acoustic.json"))
                 .expect("the acoustic scenario parses");
         s.comms = acoustic.comms;
+        let parents: serde_json::Map<String, serde_json::Value> =
+            (1..=100).map(|id| (id.to_string(), 0.into())).collect();
+        s.tree =
+            serde_json::from_value(serde_json::json!({"kind": "explicit", "parents": parents}))
+                .expect("an explicit tree");
         assert_eq!(run(&s, true), run(&s, false));
     }
 
