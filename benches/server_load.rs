@@ -26,8 +26,9 @@
 //! `cargo bench --bench server_load` runs every phase; `cargo bench --bench server_load --
 //! latency` one. `LOAD_SECS` (default 30) sets each phase's length and `LOAD_SESSIONS` the
 //! session count of the first; `LOAD_INTEGRATION` (`coupled`, `multirate`, `multirate-rk3`)
-//! runs the real-time paper sessions under that integration scheme instead of the preset's. Figures are printed, not asserted: this is a measuring
-//! program, and the goals in the README are checked against what it prints.
+//! runs the real-time paper sessions under that integration scheme instead of the preset's.
+//! Figures are printed, not asserted: this is a measuring program, and the goals in the README
+//! are checked against what it prints.
 
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
