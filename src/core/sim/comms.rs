@@ -497,13 +497,9 @@ impl Simulation {
         // Every tree link, a silent member's (its modem off) included: its parent stops
         // hearing it.
         let mut lost = Vec::new();
-        for (&child, &parent) in &self.tree.parent {
+        for &child in self.tree.parent.keys() {
             let i = self.index_of[&child];
-            let p = if parent == LEADER {
-                0
-            } else {
-                node(self.index_of[&parent])
-            };
+            let p = self.parent_index[i].map_or(0, node);
             if !c.up(p, node(i), t) {
                 lost.push(c.report(p, node(i), t));
             }

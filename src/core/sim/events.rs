@@ -340,17 +340,7 @@ impl Simulation {
                 _ => None,
             })
             .collect();
-        let mut depth = vec![0usize; self.followers.len()];
-        self.level_ends.clear();
-        for (oi, &i) in self.order.iter().enumerate() {
-            depth[i] = self.parent_index[i].map_or(0, |p| depth[p] + 1);
-            if oi > 0 && depth[i] != depth[self.order[oi - 1]] {
-                self.level_ends.push(oi);
-            }
-        }
-        if !self.order.is_empty() {
-            self.level_ends.push(self.order.len());
-        }
+        self.levels = super::stepping::TreeLevel::of(&self.order, &self.parent_index);
         self.tree = tree;
     }
 }

@@ -139,8 +139,8 @@ pub struct Simulation {
     /// Each follower's parent by index, `None` for the leader (or out of the tree): kept with
     /// `tree`, so control does not look the parent up twice by id for every follower and sample.
     parent_index: Vec<Option<usize>>,
-    /// Where each level of the tree ends in `order` (breadth first: a level is a run of it).
-    level_ends: Vec<usize>,
+    /// The levels of the tree in `order`, for control level by level.
+    levels: Vec<stepping::TreeLevel>,
     current: Current,
     current_rng: SimRng,
     eso_params: EsoParams,

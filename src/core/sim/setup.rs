@@ -126,7 +126,7 @@ impl Simulation {
             index_of,
             order: Vec::new(),
             parent_index: Vec::new(),
-            level_ends: Vec::new(),
+            levels: Vec::new(),
             current: Current::new(&scenario.current),
             current_rng: rng::stream(scenario.seed, rng::CURRENT_STREAM),
             eso_params: scenario.observer.clone(),

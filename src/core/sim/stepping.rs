@@ -3,6 +3,8 @@
 //! the held command (MODEL §7), shared among threads for large swarms (the followers do not
 //! interact within a sample, so the result does not depend on it).
 
+use std::ops::Range;
+
 use rayon::prelude::*;
 
 use super::{Failure, Follower, Simulation, TriggerFiring, follower_error};
@@ -70,28 +72,17 @@ impl Simulation {
         // followers need only the levels above: a wide level is shared among threads, every
         // follower computing exactly what it would in the serial loop.
         let parallel = self.followers.len() >= PARALLEL_FOLLOWERS && !serial_control_forced();
-        for level in 0..self.level_ends.len() {
-            let start = if level == 0 {
-                0
-            } else {
-                self.level_ends[level - 1]
-            };
-            let members = start..self.level_ends[level];
+        for level in 0..self.levels.len() {
+            let members = self.levels[level].members.clone();
             if parallel && members.len() >= PARALLEL_LEVEL {
                 let refs: Vec<ParentReference> = members
                     .clone()
                     .map(|oi| self.parent_reference(self.order[oi], t, &leader))
                     .collect();
-                let mut by_index: Vec<(usize, usize)> = members
-                    .clone()
-                    .enumerate()
-                    .map(|(pos, oi)| (self.order[oi], pos))
-                    .collect();
-                by_index.sort_unstable();
-                let indices: Vec<usize> = by_index.iter().map(|&(i, _)| i).collect();
+                let by_index = &self.levels[level].by_index;
                 let ts = self.ts;
                 let mut outcomes: Vec<(usize, Result<(), Failure>)> =
-                    pick_mut(&mut self.followers, &indices)
+                    pick_mut(&mut self.followers, by_index.iter().map(|&(i, _)| i))
                         .into_par_iter()
                         .zip(by_index.par_iter())
                         .map(|(f, &(_, pos))| (pos, control_follower(f, t, ts, &refs[pos])))
@@ -215,6 +206,37 @@ pub(super) struct ParentReference {
     pub age: Option<f64>,
 }
 
+/// One level of the tree, kept with it (`Simulation::set_tree`).
+pub(super) struct TreeLevel {
+    /// Its positions in the tree order (breadth first: a level is a run of it).
+    members: Range<usize>,
+    /// `(follower index, position in the level)`, ascending by index: the order in which its
+    /// followers are borrowed at once when the level is shared among threads.
+    by_index: Vec<(usize, usize)>,
+}
+
+impl TreeLevel {
+    /// The levels of a breadth-first `order` (follower indices), given each follower's parent.
+    pub(super) fn of(order: &[usize], parent_index: &[Option<usize>]) -> Vec<TreeLevel> {
+        let mut depth = vec![0usize; parent_index.len()];
+        for &i in order {
+            depth[i] = parent_index[i].map_or(0, |p| depth[p] + 1);
+        }
+        let mut start = 0;
+        order
+            .chunk_by(|&a, &b| depth[a] == depth[b])
+            .map(|run| {
+                let members = start..start + run.len();
+                start = members.end;
+                let mut by_index: Vec<(usize, usize)> =
+                    run.iter().enumerate().map(|(pos, &i)| (i, pos)).collect();
+                by_index.sort_unstable();
+                TreeLevel { members, by_index }
+            })
+            .collect()
+    }
+}
+
 /// Levels of the tree narrower than this are controlled serially even in a large swarm: a
 /// fork-join costs about as much as ten followers' control (at 8, the ten-wide levels of a
 /// 100-follower grid ran 10 % slower shared than serial).
@@ -266,10 +288,13 @@ fn serial_control_forced() -> bool {
 }
 
 /// `followers[i]` for each of the ascending, distinct `indices`, mutably at once.
-fn pick_mut<'a>(mut followers: &'a mut [Follower], indices: &[usize]) -> Vec<&'a mut Follower> {
+fn pick_mut(
+    mut followers: &mut [Follower],
+    indices: impl ExactSizeIterator<Item = usize>,
+) -> Vec<&mut Follower> {
     let mut out = Vec::with_capacity(indices.len());
     let mut offset = 0;
-    for &i in indices {
+    for i in indices {
         let (f, rest) = std::mem::take(&mut followers)[i - offset..]
             .split_first_mut()
             .expect("a follower index in range");
@@ -642,8 +667,8 @@ mod tests {
         let run = |s: &scenario::Scenario, serial: bool| {
             SERIAL_CONTROL.store(serial, Ordering::Relaxed);
             let mut sim = Simulation::new(s.clone(), None).expect("the swarm validates");
-            let widest = (0..sim.level_ends.len())
-                .map(|l| sim.level_ends[l] - if l == 0 { 0 } else { sim.level_ends[l - 1] })
+            let widest = (sim.levels.iter())
+                .map(|l| l.members.len())
                 .max()
                 .unwrap_or(0);
             assert!(widest >= PARALLEL_LEVEL, "widest level {widest}");
