@@ -171,19 +171,49 @@ impl Multirate {
                     }
                 }
             }
+            // The interpolant's ends in lanes, so that the stage poses of the whole group come
+            // from one pass per stage time (lane `6 i + k`, as in `EsoLanes`).
+            let mut ends = HermiteEnds::zeros();
+            for (i, s) in steps.iter().enumerate().take(g) {
+                if let Some(s) = s {
+                    ends.set(i, s);
+                }
+            }
+            let n = 6 * g;
+            // The pose at observer step j's start is the one at the previous step's end.
+            x1[2][..n].copy_from_slice(&ends.eta0[..n]);
             for j in 0..self.m {
                 let tj = t + (p * self.m + j) as f64 * self.h;
+                let k0 = 2 * j as usize;
+                let [start, mid, end] = &mut x1;
+                start[..n].copy_from_slice(&end[..n]);
+                ends.at(&self.weights[k0 + 1], n, mid);
+                if j + 1 == self.m {
+                    end[..n].copy_from_slice(&ends.eta1[..n]);
+                } else {
+                    ends.at(&self.weights[k0 + 2], n, end);
+                }
                 for (i, f) in group.iter().enumerate() {
                     let lanes = 6 * i..6 * i + 6;
                     t_local[i] = tj - f.eso_t0;
-                    let inputs = steps[i]
-                        .as_ref()
-                        .map(|s| self.observer_inputs(s, j, &eso.x2_hat(i), &m_inv_tau[i], f));
+                    // A match, not `Option::map`: a closure would be compiled outside the AVX2
+                    // copy (closures do not inherit its target feature unless inlined).
+                    let inputs = match &steps[i] {
+                        Some(s) => {
+                            let x1_start = Vector6::from_column_slice(&x1[0][lanes.clone()]);
+                            Some(self.observer_model(
+                                s,
+                                j,
+                                &x1_start,
+                                &eso.x2_hat(i),
+                                &m_inv_tau[i],
+                                f,
+                            ))
+                        }
+                        None => None,
+                    };
                     match inputs {
-                        Some(Ok((stages, mdl))) => {
-                            for (stage, v) in x1.iter_mut().zip(stages) {
-                                stage[lanes.clone()].copy_from_slice(v.as_slice());
-                            }
+                        Some(Ok(mdl)) => {
                             model[lanes].copy_from_slice(mdl.as_slice());
                             continue;
                         }
@@ -282,37 +312,25 @@ impl Multirate {
         })
     }
 
-    /// What observer step `j` of a plant step measures, at its start, middle and end, and the
-    /// model term `F(x1, x2_hat) + G(x1) sat(τ)` it holds, from the pose at its start.
+    /// The model term `F(x1, x2_hat) + G(x1) sat(τ)` that observer step `j` of a plant step
+    /// holds, from the pose at its start (`x1_start`, the interpolant there).
     #[inline(always)]
-    fn observer_inputs(
+    fn observer_model(
         &self,
         s: &PlantStep,
         j: u32,
+        x1_start: &Vector6,
         x2_hat: &Vector6,
         m_inv_tau: &Vector6,
         f: &Follower,
-    ) -> Result<([Vector6; 3], Vector6), SimError> {
-        let at = |k: usize| {
-            hermite(
-                &self.weights[k],
-                &s.x0.eta,
-                &s.eta_dot0,
-                &s.x.eta,
-                &s.eta_dot1,
-            )
-        };
-        let k0 = 2 * j as usize;
-        let (x1_start, pose_start) = if j == 0 {
-            (s.x0.eta, s.pose0)
+    ) -> Result<Vector6, SimError> {
+        let pose_start = if j == 0 {
+            s.pose0
         } else {
-            let e = at(k0);
-            (e, pose_near(&s.pose0, &s.x0.eta, &e)?)
+            pose_near(&s.pose0, &s.x0.eta, x1_start)?
         };
         let (f_hat, g_tau) = f.nominal.earth_f_and_g_tau(&pose_start, x2_hat, m_inv_tau);
-        let x1_mid = at(k0 + 1);
-        let x1_end = if j + 1 == self.m { s.x.eta } else { at(k0 + 2) };
-        Ok(([x1_start, x1_mid, x1_end], f_hat + g_tau))
+        Ok(f_hat + g_tau)
     }
 
     /// One observer step of `h` of the group's observers from `eso`, in place: `x1` holds the
@@ -379,16 +397,49 @@ fn pose_near(base_pose: &Pose, base: &Vector6, eta: &Vector6) -> Result<Pose, Si
     Pose::of(att)
 }
 
-/// The cubic Hermite interpolant of a plant step at weights `w` (`Multirate::weights`).
-#[inline(always)]
-fn hermite(
-    w: &[f64; 4],
-    eta0: &Vector6,
-    rate0: &Vector6,
-    eta1: &Vector6,
-    rate1: &Vector6,
-) -> Vector6 {
-    eta0 * w[0] + rate0 * w[1] + eta1 * w[2] + rate1 * w[3]
+/// The ends of a group's plant steps, lane `6 i + k` axis `k` of follower `i`: the cubic
+/// Hermite interpolant's data.
+struct HermiteEnds {
+    eta0: [f64; LANES],
+    rate0: [f64; LANES],
+    eta1: [f64; LANES],
+    rate1: [f64; LANES],
+}
+
+impl HermiteEnds {
+    fn zeros() -> HermiteEnds {
+        HermiteEnds {
+            eta0: [0.0; LANES],
+            rate0: [0.0; LANES],
+            eta1: [0.0; LANES],
+            rate1: [0.0; LANES],
+        }
+    }
+
+    /// Follower `i`'s plant step into its lanes.
+    #[inline(always)]
+    fn set(&mut self, i: usize, s: &PlantStep) {
+        for k in 0..6 {
+            self.eta0[6 * i + k] = s.x0.eta[k];
+            self.rate0[6 * i + k] = s.eta_dot0[k];
+            self.eta1[6 * i + k] = s.x.eta[k];
+            self.rate1[6 * i + k] = s.eta_dot1[k];
+        }
+    }
+
+    /// The interpolant at weights `w` (`Multirate::weights`) in the first `n` lanes of `out`.
+    #[inline(always)]
+    fn at(&self, w: &[f64; 4], n: usize, out: &mut [f64; LANES]) {
+        let n = n.min(LANES);
+        let ends = self.eta0[..n]
+            .iter()
+            .zip(&self.rate0[..n])
+            .zip(&self.eta1[..n])
+            .zip(&self.rate1[..n]);
+        for (o, (((e0, r0), e1), r1)) in out[..n].iter_mut().zip(ends) {
+            *o = e0 * w[0] + r0 * w[1] + e1 * w[2] + r1 * w[3];
+        }
+    }
 }
 
 /// `η̇ = J(η) v = [R v_lin; T ω]` at a computed pose.
