@@ -310,7 +310,7 @@ fn telemetry_csv_round_trips_every_number_bit_for_bit() {
 
 /// `run --out` formats telemetry.csv while the run goes on when the followers are few; the file
 /// is the bytes written from the kept rows after the run, also when the `max_rows` bound drops
-/// rows and for a swarm (both written after the run).
+/// rows and for a swarm (both written after the run), each over a previous run's longer file.
 #[test]
 fn the_telemetry_written_during_the_run_is_the_file_of_the_kept_rows() {
     let dir = tempfile::tempdir().unwrap();
@@ -324,7 +324,11 @@ fn the_telemetry_written_during_the_run_is_the_file_of_the_kept_rows() {
         let file = dir.path().join(format!("{name}.json"));
         std::fs::write(&file, serde_json::to_string(&s).unwrap()).unwrap();
         let out = dir.path().join(name);
+        // A previous run's longer file in the way: removed, not mixed in.
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join("telemetry.csv"), vec![b'x'; 4 << 20]).unwrap();
         run_to(file.to_str().unwrap(), &out, &[]);
+        assert!(!out.join("telemetry.csv.partial").exists(), "{name}");
         let mut sim = auvswarm::core::sim::Simulation::new(s, None).unwrap();
         sim.run_to_end();
         let mut want = Vec::new();
