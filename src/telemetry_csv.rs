@@ -56,15 +56,25 @@ pub fn write_telemetry_csv_rows<'a>(
     w: &mut impl std::io::Write,
     rows: impl Iterator<Item = &'a VehicleState>,
 ) -> std::io::Result<()> {
-    let mut line = String::with_capacity(2048);
+    // Rows go out in blocks larger than a `BufWriter`'s buffer, which passes such writes
+    // straight through: no copy of every row into it and one write call per block.
+    let mut block = String::with_capacity(WRITE_BLOCK_BYTES + 4096);
     let mut digits = zmij::Buffer::new();
     for r in rows {
-        line.clear();
-        format_row(&mut line, &mut digits, r);
-        w.write_all(line.as_bytes())?;
+        format_row(&mut block, &mut digits, r);
+        if block.len() >= WRITE_BLOCK_BYTES {
+            w.write_all(block.as_bytes())?;
+            block.clear();
+        }
+    }
+    if !block.is_empty() {
+        w.write_all(block.as_bytes())?;
     }
     Ok(())
 }
+
+/// The text [`write_telemetry_csv_rows`] formats before each write (64 KiB).
+const WRITE_BLOCK_BYTES: usize = 64 << 10;
 
 /// Rows formatted per block on the thread pool, written in order.
 const CSV_BLOCK_ROWS: usize = 4096;

@@ -5,51 +5,70 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::cli::plots::{self, FollowerSeries, PlotInput};
-use crate::core::math::Vector6;
-use crate::core::sim::Simulation;
-use crate::core::vehicle::kinematics::jacobian;
+use crate::core::math::{Vector3, Vector6};
+use crate::core::sim::{Simulation, VehicleState};
+use crate::core::vehicle::kinematics::Pose;
 
-/// One series per follower, in id order.
+/// One series per follower, in id order: each follower's on its own task of the thread pool,
+/// its vectors reserved once (the rows are a run's whole telemetry, after the run).
 pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
-    let mut by_id: BTreeMap<u32, FollowerSeries> = BTreeMap::new();
-    for r in sim.telemetry() {
-        let s = by_id.entry(r.vehicle).or_insert_with(|| FollowerSeries {
-            id: r.vehicle,
-            t: Vec::new(),
-            eta: Vec::new(),
-            x2_true: Vec::new(),
-            x2_hat: Vec::new(),
-            dl_true: Vec::new(),
-            dl_hat: Vec::new(),
-            z1: Vec::new(),
-            lower: Vec::new(),
-            upper: Vec::new(),
-            violation: Vec::new(),
-            tau: Vec::new(),
-            triggered: Vec::new(),
-            active: Vec::new(),
-        });
-        let eta = Vector6::from(r.eta);
-        let x2 = jacobian(&eta)
-            .map(|j| j * Vector6::from(r.v))
-            .unwrap_or_else(|_| Vector6::repeat(f64::NAN));
-        s.t.push(r.t);
-        s.eta.push(r.eta);
-        s.x2_true.push([x2[0], x2[1], x2[2], x2[3], x2[4], x2[5]]);
-        s.x2_hat.push(r.x2_hat);
-        s.dl_true.push(r.dl_true);
-        s.dl_hat.push(r.dl_hat);
-        // The plots draw NaN as a gap: out of formation, or before the first bound.
-        let gap = |x: Option<[f64; 6]>| x.unwrap_or([f64::NAN; 6]);
-        s.z1.push(gap(r.z1));
-        s.lower.push(gap(r.lower));
-        s.upper.push(gap(r.upper));
-        s.violation.push(r.bound_violation);
-        s.tau.push(r.tau_act);
-        s.triggered.push(r.trigger_bits());
-        s.active.push(r.active);
+    use rayon::prelude::*;
+    let rows = sim.telemetry();
+    let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
+    for r in rows {
+        *counts.entry(r.vehicle).or_default() += 1;
     }
-    by_id.into_values().collect()
+    let ids: Vec<(u32, usize)> = counts.into_iter().collect();
+    ids.par_iter()
+        .map(|&(id, n)| {
+            let mut s = FollowerSeries {
+                id,
+                t: Vec::with_capacity(n),
+                eta: Vec::with_capacity(n),
+                x2_true: Vec::with_capacity(n),
+                x2_hat: Vec::with_capacity(n),
+                dl_true: Vec::with_capacity(n),
+                dl_hat: Vec::with_capacity(n),
+                z1: Vec::with_capacity(n),
+                lower: Vec::with_capacity(n),
+                upper: Vec::with_capacity(n),
+                violation: Vec::with_capacity(n),
+                tau: Vec::with_capacity(n),
+                triggered: Vec::with_capacity(n),
+                active: Vec::with_capacity(n),
+            };
+            for r in rows.iter().filter(|r| r.vehicle == id) {
+                push_row(&mut s, r);
+            }
+            s
+        })
+        .collect()
+}
+
+/// Appends one telemetry row to its follower's series.
+fn push_row(s: &mut FollowerSeries, r: &VehicleState) {
+    let eta = Vector6::from(r.eta);
+    // x2 = J(η) v = [R v_lin; T ω], without forming the 6×6 J.
+    let x2 = Pose::new(&eta).map_or([f64::NAN; 6], |pose| {
+        let lin = pose.r * Vector3::new(r.v[0], r.v[1], r.v[2]);
+        let ang = pose.t * Vector3::new(r.v[3], r.v[4], r.v[5]);
+        [lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]
+    });
+    s.t.push(r.t);
+    s.eta.push(r.eta);
+    s.x2_true.push(x2);
+    s.x2_hat.push(r.x2_hat);
+    s.dl_true.push(r.dl_true);
+    s.dl_hat.push(r.dl_hat);
+    // The plots draw NaN as a gap: out of formation, or before the first bound.
+    let gap = |x: Option<[f64; 6]>| x.unwrap_or([f64::NAN; 6]);
+    s.z1.push(gap(r.z1));
+    s.lower.push(gap(r.lower));
+    s.upper.push(gap(r.upper));
+    s.violation.push(r.bound_violation);
+    s.tau.push(r.tau_act);
+    s.triggered.push(r.trigger_bits());
+    s.active.push(r.active);
 }
 
 fn event_markers(sim: &Simulation) -> Vec<(f64, String)> {
