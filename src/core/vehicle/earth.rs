@@ -51,8 +51,9 @@ impl VehicleModel {
         // J̇ v = [R S(ω) v_lin; Ṫ ω]
         let jdv_lin = r * omega.cross(&v_lin);
         let jdv_ang = a.transform_dot_unchecked(x2[3], x2[4]) * omega;
-        let inner = self.mass_inv()
-            * (self.coriolis_times(&v) + self.damping_times(&v) + self.restoring_at(a));
+        let inner = self.mul_mass_inv(
+            &(self.coriolis_times(&v) + self.damping_times(&v) + self.restoring_at(a)),
+        );
         let j_lin = r * Vector3::new(inner[0], inner[1], inner[2]);
         let j_ang = t * Vector3::new(inner[3], inner[4], inner[5]);
         Vector6::new(
