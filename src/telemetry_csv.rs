@@ -58,7 +58,7 @@ pub fn write_telemetry_csv_rows<'a>(
 ) -> std::io::Result<()> {
     // Rows go out in blocks larger than a `BufWriter`'s buffer, which passes such writes
     // straight through: no copy of every row into it and one write call per block.
-    let mut block = String::with_capacity(WRITE_BLOCK_BYTES + 4096);
+    let mut block = String::with_capacity(8192);
     let mut digits = zmij::Buffer::new();
     for r in rows {
         format_row(&mut block, &mut digits, r);

@@ -13,14 +13,16 @@ use crate::core::vehicle::kinematics::Pose;
 /// its vectors reserved once (the rows are a run's whole telemetry, after the run).
 pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
     use rayon::prelude::*;
-    let rows = sim.telemetry();
-    let mut counts: BTreeMap<u32, usize> = BTreeMap::new();
-    for r in rows {
-        *counts.entry(r.vehicle).or_default() += 1;
+    // One pass sorts the rows by follower (ids in order), so a swarm's rows are not scanned
+    // once per follower.
+    let mut by_id: BTreeMap<u32, Vec<&VehicleState>> = BTreeMap::new();
+    for r in sim.telemetry() {
+        by_id.entry(r.vehicle).or_default().push(r);
     }
-    let ids: Vec<(u32, usize)> = counts.into_iter().collect();
-    ids.par_iter()
-        .map(|&(id, n)| {
+    let rows: Vec<(u32, Vec<&VehicleState>)> = by_id.into_iter().collect();
+    rows.par_iter()
+        .map(|(id, rows)| {
+            let (id, n) = (*id, rows.len());
             let mut s = FollowerSeries {
                 id,
                 t: Vec::with_capacity(n),
@@ -37,7 +39,7 @@ pub fn follower_series(sim: &Simulation) -> Vec<FollowerSeries> {
                 triggered: Vec::with_capacity(n),
                 active: Vec::with_capacity(n),
             };
-            for r in rows.iter().filter(|r| r.vehicle == id) {
+            for r in rows {
                 push_row(&mut s, r);
             }
             s

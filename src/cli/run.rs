@@ -197,7 +197,12 @@ impl CsvStream {
         let writer = std::thread::spawn(move || -> std::io::Result<()> {
             // A previous run's file goes now, beside the stepping, so that the rename at the end
             // replaces nothing (`remove_previous`).
-            remove_previous(&previous)?;
+            remove_previous(&previous).map_err(|e| {
+                std::io::Error::new(
+                    e.kind(),
+                    format!("removing the previous {}: {e}", previous.display()),
+                )
+            })?;
             let mut csv = std::io::BufWriter::new(file);
             writeln!(csv, "{}", telemetry_header())?;
             for batch in batches {
@@ -281,8 +286,8 @@ fn streams_telemetry(sim: &Simulation) -> bool {
 /// Removes a previous run's file at `path`, if any. Replacing a large file costs more than
 /// writing a new one: on ext4 (`auto_da_alloc`), truncating it or renaming over it makes the
 /// kernel allocate and start writing back the new file's blocks at once, in the writer's time
-/// (measured: `run paper --out` into a directory holding the previous run's 69 MB
-/// telemetry.csv took 0.46 to 0.64 s against 0.34 to 0.40 s into a fresh one).
+/// (README, Speed: `run paper --out` under multirate-rk3 into the previous run's directory took
+/// 0.64 to 0.73 s replacing its 69 MB telemetry.csv, 0.43 to 0.60 s removing it first).
 fn remove_previous(path: &Path) -> std::io::Result<()> {
     match std::fs::remove_file(path) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),

@@ -196,8 +196,9 @@ impl Multirate {
                 for (i, f) in group.iter().enumerate() {
                     let lanes = 6 * i..6 * i + 6;
                     t_local[i] = tj - f.eso_t0;
-                    // A match, not `Option::map`: a closure would be compiled outside the AVX2
-                    // copy (closures do not inherit its target feature unless inlined).
+                    // A match, not `Option::map`: a closure defined here belongs to `integrate`,
+                    // which has no target feature of its own, so it would be compiled as baseline
+                    // code and called from the AVX2 copy unless inlined.
                     let inputs = match &steps[i] {
                         Some(s) => {
                             let x1_start = Vector6::from_column_slice(&x1[0][lanes.clone()]);

@@ -90,7 +90,8 @@ impl VehicleModel {
         &self.m_inv
     }
 
-    /// `M x`, using the diagonal when M is diagonal (bit-identical to the full product).
+    /// `M x`, using the diagonal when M is diagonal: the values of the full product, where only
+    /// the sign of a zero and how far a non-finite entry spreads can differ.
     #[inline]
     pub fn mul_mass(&self, x: &Vector6) -> Vector6 {
         match &self.m_diag {
@@ -99,7 +100,8 @@ impl VehicleModel {
         }
     }
 
-    /// `M⁻¹ x`, using the diagonal when M is diagonal (bit-identical to `mass_inv() * x`).
+    /// `M⁻¹ x`, using the diagonal when M is diagonal: the values of `mass_inv() * x`, where only
+    /// the sign of a zero and how far a non-finite entry spreads can differ.
     #[inline]
     pub fn mul_mass_inv(&self, x: &Vector6) -> Vector6 {
         match &self.m_diag {
