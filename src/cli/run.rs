@@ -197,12 +197,7 @@ impl CsvStream {
         let writer = std::thread::spawn(move || -> std::io::Result<()> {
             // A previous run's file goes now, beside the stepping, so that the rename at the end
             // replaces nothing (`remove_previous`).
-            remove_previous(&previous).map_err(|e| {
-                std::io::Error::new(
-                    e.kind(),
-                    format!("removing the previous {}: {e}", previous.display()),
-                )
-            })?;
+            remove_previous(&previous)?;
             let mut csv = std::io::BufWriter::new(file);
             writeln!(csv, "{}", telemetry_header())?;
             for batch in batches {
@@ -288,9 +283,13 @@ fn streams_telemetry(sim: &Simulation) -> bool {
 /// kernel allocate and start writing back the new file's blocks at once, in the writer's time
 /// (README, Speed: `run paper --out` under multirate-rk3 into the previous run's directory took
 /// 0.64 to 0.73 s replacing its 69 MB telemetry.csv, 0.43 to 0.60 s removing it first).
+/// A failure names the removal, for both of its callers.
 fn remove_previous(path: &Path) -> std::io::Result<()> {
     match std::fs::remove_file(path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(std::io::Error::new(
+            e.kind(),
+            format!("removing the previous {}: {e}", path.display()),
+        )),
         _ => Ok(()),
     }
 }
@@ -300,7 +299,7 @@ fn write_telemetry_file(
     path: &Path,
     rows: &std::collections::VecDeque<VehicleState>,
 ) -> anyhow::Result<()> {
-    remove_previous(path).with_context(|| format!("removing the previous {}", path.display()))?;
+    remove_previous(path)?;
     let mut csv = std::io::BufWriter::new(
         std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
     );
