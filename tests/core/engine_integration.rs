@@ -78,12 +78,31 @@ fn multirate_meets_the_step_study_tolerances() {
 }
 
 /// The observer step is what the scheme keeps at 1 ms: at 2 ms it leaves the tolerances
-/// (MODEL §7), so a cheaper observer step is not on offer.
+/// (MODEL §7), and so it does at 1.25 ms (n_sub 8) under either explicit method, so a cheaper
+/// observer step is not on offer. n_sub 9 (1.11 ms) is printed, not asserted: it sits at the
+/// edge (docs/integration.md, the table of observer steps).
 #[test]
 fn the_observer_still_needs_a_millisecond() {
     let reference = run(20, IntegrationParams::default());
-    let d = deviation(&reference, &run(5, multirate(1, ObserverMethod::Rk4)));
-    assert!(d.iter().any(|&x| x > 1.0), "{d:?}");
+    for (n_sub, method, must_fail) in [
+        (9, ObserverMethod::Rk3, false),
+        (9, ObserverMethod::Rk4, false),
+        (8, ObserverMethod::Rk3, true),
+        (8, ObserverMethod::Rk4, true),
+        (5, ObserverMethod::Rk4, true),
+    ] {
+        let d = deviation(&reference, &run(n_sub, multirate(1, method)));
+        eprintln!(
+            "n_sub {n_sub}, {method:?}: settling {:.2}, overshoot {:.2}, observer RMS {:.2}, triggers {:.2} of the tolerance",
+            d[0], d[1], d[2], d[3]
+        );
+        if must_fail {
+            assert!(
+                d.iter().any(|&x| x > 1.0),
+                "n_sub {n_sub}, {method:?}: {d:?}"
+            );
+        }
+    }
 }
 
 #[test]
