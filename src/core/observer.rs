@@ -237,9 +237,11 @@ impl EsoParams {
         Ok(())
     }
 
-    /// Derivative of the observer state (eq. 12); `t_local` = time since the
-    /// observer (re)started (drives the switch `T`), `x1` = measured pose,
-    /// `f_hat` = nominal `F(x1, x2_hat)`, `g_tau` = nominal `G(x1) sat(tau)`.
+    /// Derivative of the observer state (eq. 12) with libm's `powf`, the form the equation
+    /// reads as; `t_local` = time since the observer (re)started (drives the switch `T`),
+    /// `x1` = measured pose, `f_hat` = nominal `F(x1, x2_hat)`, `g_tau` = nominal
+    /// `G(x1) sat(tau)`. The integration schemes use [`Self::derivative_fixed`], which the
+    /// tests hold to this one.
     pub fn derivative(
         &self,
         t_local: f64,
@@ -268,9 +270,11 @@ impl EsoParams {
 
     /// [`Self::derivative`] with the model term `F + G sat(τ)` given whole (the multirate
     /// scheme holds it over an observer step) and the fractional powers from `powers`
-    /// (machine-independent, six channels in one call; `docs/integration.md`): one observer's
-    /// form of [`Self::derivative_lanes`], which gives its bits lane by lane.
-    // Inlined so that the integration's AVX2 copy has its own (`sim::multirate`).
+    /// (machine-independent, six channels in one call; `docs/integration.md`): the coupled
+    /// scheme's observer, and one observer's form of [`Self::derivative_lanes`], which gives
+    /// its bits lane by lane.
+    // Inlined so that each integration's AVX2 copy has its own (`sim::stepping`,
+    // `sim::multirate`).
     #[inline(always)]
     pub fn derivative_fixed(
         &self,
@@ -624,6 +628,38 @@ mod tests {
                         (got - want).abs() <= 1e-13 * want.abs(),
                         "{e} {a}: {got} vs {want}"
                     );
+                }
+            }
+        }
+    }
+
+    /// The schemes' `derivative_fixed` is eq. 12 as `derivative` computes it with libm's `powf`,
+    /// to a few units in the last place: both presets' exponents, before and after the switch,
+    /// errors from zero and subnormal through below `e_min` (the printed gains' guard) to large.
+    #[test]
+    fn fixed_powers_agree_with_libm() {
+        let errors = [0.0, 1e-300, -3e-9, 5e-7, -2e-4, 0.03, -1.5, 40.0];
+        let model = Vector6::new(-1.0, 0.5, 2.0, -0.25, 0.125, 3.0);
+        for p in [EsoParams::default(), EsoParams::paper_literal()] {
+            let powers = p.powers();
+            for t_local in [0.5 * p.switch_time_s, 2.0 * p.switch_time_s] {
+                for shift in 0..errors.len() {
+                    let e = Vector6::from_fn(|k, _| errors[(k + shift) % errors.len()]);
+                    let x1 = Vector6::new(1.0, -2.0, 3.0, 0.1, -0.2, 0.3);
+                    let mut st = EsoState::new(x1 - e, Vector6::repeat(0.5));
+                    st.dl_hat = Vector6::repeat(-0.25);
+                    let fixed = p.derivative_fixed(&powers, t_local, &x1, &st, &model);
+                    let libm = p.derivative(t_local, &x1, &st, &model, &Vector6::zeros());
+                    for (a, b) in [
+                        (fixed.x1_hat, libm.x1_hat),
+                        (fixed.x2_hat, libm.x2_hat),
+                        (fixed.dl_hat, libm.dl_hat),
+                    ] {
+                        for k in 0..6 {
+                            let tol = 1e-14 * b[k].abs().max(1e-300);
+                            assert!((a[k] - b[k]).abs() <= tol, "{e:?} {k}: {a} vs {b}");
+                        }
+                    }
                 }
             }
         }

@@ -428,6 +428,9 @@ fn integrate_follower(
     };
     let (plant, nominal, tau_sat, eso_t0) = (&f.plant, &f.nominal, f.tau_sat, f.eso_t0);
     let m_inv_tau = nominal.mass_inv() * tau_sat;
+    // The observer's fractional powers by `FixedPow`, as in the multirate scheme: a quarter of
+    // this scheme's time went to libm's `pow` (docs/integration.md).
+    let powers = eso_params.powers();
     for j in 0..n_sub {
         let tj = t + j as f64 * h;
         rk4_step(
@@ -437,7 +440,8 @@ fn integrate_follower(
                 let pose = Pose::new(&x1)?;
                 let plant = plant.derivative_at(ts, &pose, &y.plant, &tau_sat, &vc);
                 let (f_hat, g_tau) = nominal.earth_f_and_g_tau(&pose, &y.eso.x2_hat, &m_inv_tau);
-                let eso = eso_params.derivative(ts - eso_t0, &x1, &y.eso, &f_hat, &g_tau);
+                let model = f_hat + g_tau;
+                let eso = eso_params.derivative_fixed(&powers, ts - eso_t0, &x1, &y.eso, &model);
                 Ok(OdeState { plant, eso })
             },
             tj,
