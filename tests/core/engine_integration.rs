@@ -55,6 +55,14 @@ fn deviation(reference: &Summary, b: &Summary) -> [f64; 4] {
     worst
 }
 
+/// A [`deviation`] as the docs' tables give it.
+fn of_the_tolerance(d: &[f64; 4]) -> String {
+    format!(
+        "settling {:.2}, overshoot {:.2}, observer RMS {:.2}, triggers {:.2} of the tolerance",
+        d[0], d[1], d[2], d[3]
+    )
+}
+
 #[test]
 fn multirate_meets_the_step_study_tolerances() {
     let reference = run(20, IntegrationParams::default());
@@ -69,10 +77,7 @@ fn multirate_meets_the_step_study_tolerances() {
         ),
     ] {
         let d = deviation(&reference, &run(n_sub, integration));
-        eprintln!(
-            "{name}: settling {:.2}, overshoot {:.2}, observer RMS {:.2}, triggers {:.2} of the tolerance",
-            d[0], d[1], d[2], d[3]
-        );
+        eprintln!("{name}: {}", of_the_tolerance(&d));
         assert!(d.iter().all(|&x| x <= 1.0), "{name}: {d:?}");
     }
 }
@@ -92,10 +97,7 @@ fn the_observer_still_needs_a_millisecond() {
         (5, ObserverMethod::Rk4, true),
     ] {
         let d = deviation(&reference, &run(n_sub, multirate(1, method)));
-        eprintln!(
-            "n_sub {n_sub}, {method:?}: settling {:.2}, overshoot {:.2}, observer RMS {:.2}, triggers {:.2} of the tolerance",
-            d[0], d[1], d[2], d[3]
-        );
+        eprintln!("n_sub {n_sub}, {method:?}: {}", of_the_tolerance(&d));
         if must_fail {
             assert!(
                 d.iter().any(|&x| x > 1.0),

@@ -18,7 +18,7 @@ use crate::core::control::{ControlDiagnostics, Controller};
 use crate::core::error::SimError;
 use crate::core::formation::Tree;
 use crate::core::math::{Matrix6, Vector6};
-use crate::core::observer::{EsoParams, EsoState};
+use crate::core::observer::{EsoParams, EsoPowers, EsoState};
 use crate::core::rng::SimRng;
 use crate::core::scenario::{Event, LeaderReference, Scenario, Warning};
 use crate::core::vehicle::current::Current;
@@ -155,6 +155,9 @@ pub struct Simulation {
     current: Current,
     current_rng: SimRng,
     eso_params: EsoParams,
+    /// The coupled scheme's observer powers, prepared once (the multirate grid prepares its
+    /// own with the rest of its grid).
+    eso_powers: EsoPowers,
     /// The multirate scheme's grid, prepared once; `None` integrates coupled.
     multirate: Option<multirate::Multirate>,
     pending: BTreeMap<(u64, u64), (Event, bool)>,

@@ -130,6 +130,7 @@ impl Simulation {
             current: Current::new(&scenario.current),
             current_rng: rng::stream(scenario.seed, rng::CURRENT_STREAM),
             eso_params: scenario.observer.clone(),
+            eso_powers: scenario.observer.powers(),
             multirate: super::multirate::Multirate::of(&scenario),
             pending,
             next_seq,

@@ -13,7 +13,7 @@ use crate::core::error::SimError;
 use crate::core::formation::{LEADER, formation_error};
 use crate::core::integrate::rk4_step;
 use crate::core::math::{Vector3, Vector6};
-use crate::core::observer::{EsoParams, EsoState, LANE_OBSERVERS};
+use crate::core::observer::{EsoParams, EsoPowers, EsoState, LANE_OBSERVERS};
 use crate::core::scenario::LostBehaviour;
 use crate::core::vehicle::PlantState;
 use crate::core::vehicle::kinematics::Pose;
@@ -180,14 +180,14 @@ impl Simulation {
     pub(super) fn integrate(&mut self, t: f64, vc: &Vector3) -> Result<(), Failure> {
         let vc = *vc;
         let n_sub = self.scenario.n_sub;
-        let (h, eso_params) = (self.h, &self.eso_params);
+        let (h, eso_params, eso_powers) = (self.h, &self.eso_params, &self.eso_powers);
         let wide = crate::core::wide::available();
         match self.multirate.as_ref() {
             Some(grid) => each_group(&mut self.followers, |group, keep_after_failure| {
                 grid.integrate_group(wide, group, t, eso_params, &vc, keep_after_failure)
             }),
             None => each_follower(&mut self.followers, |f| {
-                integrate_coupled(wide, f, t, h, n_sub, eso_params, &vc)
+                integrate_coupled(wide, f, t, h, n_sub, eso_params, eso_powers, &vc)
             }),
         }
     }
@@ -311,6 +311,7 @@ fn pick_mut(
 /// One follower over the sample under the coupled scheme, by the AVX2 copy of the integration
 /// when `wide` (the CPU has it), else by the SSE2 copy.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn integrate_coupled(
     wide: bool,
     f: &mut Follower,
@@ -318,15 +319,16 @@ fn integrate_coupled(
     h: f64,
     n_sub: u32,
     eso_params: &EsoParams,
+    powers: &EsoPowers,
     vc: &Vector3,
 ) -> Result<(), Failure> {
     #[cfg(target_arch = "x86_64")]
     if wide {
         // SAFETY: `wide` is only true when the CPU has AVX2 (`core::wide::available`).
-        return unsafe { integrate_follower_avx2(f, t, h, n_sub, eso_params, vc) };
+        return unsafe { integrate_follower_avx2(f, t, h, n_sub, eso_params, powers, vc) };
     }
     let _ = wide;
-    integrate_follower(f, t, h, n_sub, eso_params, vc)
+    integrate_follower(f, t, h, n_sub, eso_params, powers, vc)
 }
 
 /// [`integrate_follower`] compiled for AVX2.
@@ -338,9 +340,10 @@ fn integrate_follower_avx2(
     h: f64,
     n_sub: u32,
     eso_params: &EsoParams,
+    powers: &EsoPowers,
     vc: &Vector3,
 ) -> Result<(), Failure> {
-    integrate_follower(f, t, h, n_sub, eso_params, vc)
+    integrate_follower(f, t, h, n_sub, eso_params, powers, vc)
 }
 
 /// `step` on every follower over one sample, shared among threads from [`PARALLEL_FOLLOWERS`]
@@ -419,6 +422,7 @@ fn integrate_follower(
     h: f64,
     n_sub: u32,
     eso_params: &EsoParams,
+    powers: &EsoPowers,
     vc: &Vector3,
 ) -> Result<(), Failure> {
     let vc = *vc;
@@ -428,9 +432,6 @@ fn integrate_follower(
     };
     let (plant, nominal, tau_sat, eso_t0) = (&f.plant, &f.nominal, f.tau_sat, f.eso_t0);
     let m_inv_tau = nominal.mass_inv() * tau_sat;
-    // The observer's fractional powers by `FixedPow`, as in the multirate scheme: a quarter of
-    // this scheme's time went to libm's `pow` (docs/integration.md).
-    let powers = eso_params.powers();
     for j in 0..n_sub {
         let tj = t + j as f64 * h;
         rk4_step(
@@ -441,7 +442,9 @@ fn integrate_follower(
                 let plant = plant.derivative_at(ts, &pose, &y.plant, &tau_sat, &vc);
                 let (f_hat, g_tau) = nominal.earth_f_and_g_tau(&pose, &y.eso.x2_hat, &m_inv_tau);
                 let model = f_hat + g_tau;
-                let eso = eso_params.derivative_fixed(&powers, ts - eso_t0, &x1, &y.eso, &model);
+                // The fractional powers by `FixedPow`, as in the multirate scheme: a quarter of
+                // this scheme's time went to libm's `pow` (docs/integration.md).
+                let eso = eso_params.derivative_fixed(powers, ts - eso_t0, &x1, &y.eso, &model);
                 Ok(OdeState { plant, eso })
             },
             tj,
@@ -659,8 +662,9 @@ mod tests {
             false,
             |sim, t, wide| {
                 let (h, n_sub, eso) = (sim.h, sim.scenario.n_sub, sim.eso_params.clone());
+                let powers = sim.eso_powers;
                 for f in sim.followers.iter_mut() {
-                    assert!(integrate_coupled(wide, f, t, h, n_sub, &eso, &vc).is_ok());
+                    assert!(integrate_coupled(wide, f, t, h, n_sub, &eso, &powers, &vc).is_ok());
                 }
             },
         );
